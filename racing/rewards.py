@@ -232,7 +232,9 @@ class RewardSpec:
         return [float(self.weights.get(k, 0.0)) for k in TERM_NAMES]
 
     def combine(self, terms: Mapping[str, float]) -> float:
-        return float(sum(self.weights.get(k, 0.0) * terms[k] for k in TERM_NAMES))
+        w = self.weights
+        # Absent weights are zero: skipping them gives the same sum, in TERM_NAMES order.
+        return float(sum(w[k] * terms[k] for k in TERM_NAMES if k in w))
 
 
 def make_reward_spec(reward: Any) -> RewardSpec:

@@ -24,7 +24,7 @@ import numpy as np
 import pybullet
 from numpy.typing import NDArray
 
-from racing.track import Track, TrackProjection
+from racing.track import PointProjection, Track, TrackProjection
 from racing.world import CarState, World
 
 RendererName = Literal["fast", "tiny", "egl", "auto"]
@@ -203,25 +203,23 @@ def _track_frame(track: Track) -> tuple[NDArray[np.float64], float]:
 
 
 def car_features(
-    track: Track, state: CarState, max_speed: float = 4.0, proj: TrackProjection | None = None
+    track: Track,
+    state: CarState,
+    max_speed: float = 4.0,
+    proj: TrackProjection | PointProjection | None = None,
 ) -> NDArray[np.float32]:
     """Privileged per-car state vector (see CAR_FEATURE_NAMES), roughly unit-scaled.
     ``proj``: the car's track projection, when the caller already has it."""
     if proj is None:
-        proj = track.project(np.array([state.x, state.y]))
+        proj = track.project_point(state.x, state.y)
     mid, scale = _track_frame(track)
     dist = float(proj.projection_distance)
     phase = 2.0 * math.pi * dist / track.length
     heading_err = state.yaw - math.radians(float(proj.heading))
     c, s = math.cos(state.yaw), math.sin(state.yaw)
-    ahead_x, ahead_y, _ = track.pose_at(dist + np.asarray(LOOKAHEAD_DISTANCES))
-    dx = np.asarray(ahead_x) - state.x
-    dy = np.asarray(ahead_y) - state.y
-    fwd = (c * dx + s * dy) / 3.0
-    left = (-s * dx + c * dy) / 3.0
     feats = [
-        (state.x - mid[0]) / scale,
-        (state.y - mid[1]) / scale,
+        (state.x - float(mid[0])) / scale,
+        (state.y - float(mid[1])) / scale,
         c,
         s,
         state.vx / max_speed,
@@ -237,8 +235,10 @@ def car_features(
         float(proj.half_width_left),
         float(proj.half_width_right),
     ]
-    out = np.empty(CAR_FEATURE_DIM, dtype=np.float32)
-    out[: len(feats)] = feats
-    out[len(feats) :: 2] = fwd
-    out[len(feats) + 1 :: 2] = left
-    return out.clip(-FEATURE_BOUND, FEATURE_BOUND, out=out)
+    for ahead in LOOKAHEAD_DISTANCES:
+        ax, ay, _ = track.pose_point(dist + ahead)
+        dx, dy = ax - state.x, ay - state.y
+        feats.append((c * dx + s * dy) / 3.0)
+        feats.append((-s * dx + c * dy) / 3.0)
+    bound = FEATURE_BOUND
+    return np.array([min(max(v, -bound), bound) for v in feats], dtype=np.float32)

@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
+    "PointProjection",
     "Track",
     "TrackFormatError",
     "TrackProjection",
@@ -86,6 +87,26 @@ class TrackProjection(NamedTuple):
     """Distance from the centre line to the left border, along the normal, at the projection."""
     half_width_right: NDArray[np.float64]
     """Distance from the centre line to the right border, along the normal, at the projection."""
+
+
+class PointProjection(NamedTuple):
+    """:class:`TrackProjection` of one point as Python scalars (the envs' per-step form).
+
+    Field for field the same values as ``project((x, y))``, without the cost of
+    wrapping each in a 0-d array.
+    """
+
+    progress: float
+    projection_distance: float
+    distance_from_center: float
+    lateral: float
+    is_left_of_center: bool
+    closest_waypoints: tuple[int, int]
+    segment: int
+    track_width: float
+    heading: float
+    half_width_left: float
+    half_width_right: float
 
 
 # A nearest-segment candidate: (segment, ax, ay, dx, dy, 1 / length^2).
@@ -373,6 +394,9 @@ class Track:
         self._rows: list[tuple[float, ...]] = list(zip(*(c.tolist() for c in cols), strict=True))
         self._next_list: list[int] = self._next_wp.tolist()
         self._closest_rows = list(np.stack([np.arange(n_seg), self._next_wp], axis=1))
+        self._closest_pairs: list[tuple[int, int]] = [
+            (s, nxt) for s, nxt in enumerate(self._next_list)
+        ]
         self._n_seg = n_seg
         pts = np.concatenate([self.center, self.inner, self.outer])
         lo, hi = pts.min(axis=0), pts.max(axis=0)
@@ -660,8 +684,8 @@ class Track:
         along = row[2] + ts * row[3]
         return along % self.length if self.closed else along
 
-    def _project_one(self, x: float, y: float) -> TrackProjection:
-        """:meth:`project` for one point, on Python floats (bit-identical to the batch path)."""
+    def project_point(self, x: float, y: float) -> PointProjection:
+        """:meth:`project` of one point ``(x, y)``, as Python scalars (bit-identical)."""
         s, ts, exs, eys = self._nearest(x, y)
         ux, uy, cum, seg_len, h0, dh, w0, dw, hwl0, dhwl, hwr0, dhwr = self._rows[s][:12]
         dist = math.sqrt(exs * exs + eys * eys)
@@ -670,28 +694,44 @@ class Track:
         if self.closed:
             along = along % self.length
         h = h0 + ts * dh
-        h = 180.0 - (180.0 - h) % 360.0
+        return PointProjection(  # positional (field order): cheaper than keywords
+            100.0 * along / self.length,
+            along,
+            dist,
+            dist if side >= 0 else -dist,
+            side > 0,
+            self._closest_pairs[s],
+            s,
+            w0 + ts * dw,
+            180.0 - (180.0 - h) % 360.0,
+            hwl0 + ts * dhwl,
+            hwr0 + ts * dhwr,
+        )
+
+    def _project_one(self, x: float, y: float) -> TrackProjection:
+        """:meth:`project` for one point, on Python floats (bit-identical to the batch path)."""
+        p = self.project_point(x, y)
         # One array for the float fields, handed out as 0-d views (cheaper than 8 arrays).
         f = np.array(
             (
-                100.0 * along / self.length,
-                along,
-                dist,
-                dist if side >= 0 else -dist,
-                w0 + ts * dw,
-                h,
-                hwl0 + ts * dhwl,
-                hwr0 + ts * dhwr,
+                p.progress,
+                p.projection_distance,
+                p.distance_from_center,
+                p.lateral,
+                p.track_width,
+                p.heading,
+                p.half_width_left,
+                p.half_width_right,
             )
         )
-        return TrackProjection(  # positional (field order): cheaper than keywords
+        return TrackProjection(
             f[0, ...],  # progress
             f[1, ...],  # projection_distance
             f[2, ...],  # distance_from_center
             f[3, ...],  # lateral
-            np.array(side > 0),  # is_left_of_center
-            self._closest_rows[s].copy(),  # closest_waypoints
-            np.array(s, dtype=np.int64),  # segment
+            np.array(p.is_left_of_center),  # is_left_of_center
+            self._closest_rows[p.segment].copy(),  # closest_waypoints
+            np.array(p.segment, dtype=np.int64),  # segment
             f[4, ...],  # track_width
             f[5, ...],  # heading
             f[6, ...],  # half_width_left
@@ -820,6 +860,25 @@ class Track:
         """DeepRacer's ``all_wheels_on_track``: all four wheel contact points are on the road."""
         return bool(self.on_track(self.wheel_positions(x, y, yaw, length, width)).all())
 
+    def wheels_on_track(
+        self, x: float, y: float, yaw: float, length: float = 0.30, width: float = 0.20
+    ) -> tuple[bool, ...]:
+        """``on_track(wheel_positions(...))`` for one car, as four Python bools."""
+        co, si = math.cos(yaw), math.sin(yaw)
+        hl, hw = 0.5 * length, 0.5 * width
+        # The same float operations, in the same order, as wheel_positions' scalar path.
+        wheels = (
+            (x + co * hl - si * hw, y + si * hl + co * hw),
+            (x + co * hl - si * -hw, y + si * hl + co * -hw),
+            (x + co * -hl - si * hw, y + si * -hl + co * hw),
+            (x + co * -hl - si * -hw, y + si * -hl + co * -hw),
+        )
+        one = self._on_track_one
+        fast = tuple(one(wx, wy) for wx, wy in wheels)
+        if None in fast:
+            return tuple(bool(v) for v in self._on_track_batch(np.array(wheels)))
+        return fast  # type: ignore[return-value]  # no None left
+
     def _locate(self, distance: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
         """Segment index and parameter t in [0, 1] at arc length(s) ``distance``."""
         d = np.asarray(distance, dtype=np.float64)
@@ -858,6 +917,13 @@ class Track:
         x = (row[12] + t * row[14]) - lat * math.sin(yaw)
         y = (row[13] + t * row[15]) + lat * math.cos(yaw)
         return x, y, math.radians(180.0 - (180.0 - math.degrees(yaw)) % 360.0)
+
+    def pose_point(self, distance: float, lateral: float = 0.0) -> tuple[float, float, float]:
+        """:meth:`pose_at` of one distance and offset, as Python floats."""
+        if math.isfinite(distance) and math.isfinite(lateral):
+            return self._pose_one(distance, lateral)
+        x, y, yaw = self.pose_at(distance, lateral)
+        return float(x), float(y), float(yaw)
 
     def pose_at(
         self, distance: ArrayLike, lateral: ArrayLike = 0.0

@@ -12,6 +12,12 @@ that hits a box or another car is stopped or pushed by the physics, and the
 contact is reported. Gravity is off and the cars are kept flat: the road is
 flat, and rolling over is not a DeepRacer failure mode worth the sub-steps.
 
+When no moving car can reach a box or another car within a control step (a
+bounding-circle test), there is nothing for the contact solver to do: the cars
+then coast, moved in Python by the same model and the same integration
+PyBullet would apply, and PyBullet only receives their new poses. That is most
+steps of a time trial, and it makes the physics a small part of a step.
+
 The road, its borders and the centre line are visual-only meshes: cars never
 collide with the road, only with each other and with obstacles, which keeps the
 contact queries to the bodies that matter.
@@ -55,6 +61,7 @@ ROAD_Z = 0.0
 BORDER_Z = 0.004
 CENTERLINE_Z = 0.006
 CONTACT_TOLERANCE = 1e-3  # metres: closer than this counts as touching
+REACH_MARGIN = 0.05  # metres of slack in the "no body within reach" test
 
 
 @dataclass(frozen=True)
@@ -115,8 +122,8 @@ class CarState:
 
 def clip_action(steering_deg: float, speed: float, spec: CarSpec) -> tuple[float, float]:
     """DeepRacer's clipping of a (steering angle, speed) command."""
-    steer = float(np.clip(steering_deg, -spec.max_steering_deg, spec.max_steering_deg))
-    spd = float(np.clip(speed, spec.min_speed, spec.max_speed))
+    steer = min(max(float(steering_deg), -spec.max_steering_deg), spec.max_steering_deg)
+    spd = min(max(float(speed), spec.min_speed), spec.max_speed)
     return steer, spd
 
 
@@ -143,6 +150,7 @@ class World:
         self._cmd: list[tuple[float, float]] = []
         self._states: list[CarState] = []
         self._contacts: set[tuple[int, int]] = set()
+        self._box_circles: list[tuple[float, float, float]] = []  # centre x, y, radius
         # Visual-only scene bodies by kind ("ground", "road", "border", "centerline"),
         # so renderers and segmentation masks can tell the layers apart.
         self.scene_bodies: dict[str, list[int]] = {}
@@ -311,6 +319,7 @@ class World:
         )
         self.box_ids.append(body)
         self.box_sizes.append(size)
+        self._box_circles.append((x, y, 0.5 * math.hypot(*size)))
         return len(self.box_ids) - 1
 
     def move_box(self, index: int, x: float, y: float, yaw: float) -> None:
@@ -319,6 +328,7 @@ class World:
         self.client.resetBasePositionAndOrientation(
             body, [x, y, z], self.client.getQuaternionFromEuler([0.0, 0.0, yaw])
         )
+        self._box_circles[index] = (x, y, self._box_circles[index][2])
 
     def box_pose(self, index: int) -> tuple[float, float, float]:
         pos, orn = self.client.getBasePositionAndOrientation(self.box_ids[index])
@@ -366,6 +376,9 @@ class World:
         step_simulation = pybullet.stepSimulation
         self._contacts = set()
         moving = [i for i in range(len(self.car_ids)) if not self._parked[i]]
+        if self._out_of_reach(moving):
+            self._coast(moving)
+            return
         yaws = [s.yaw for s in self._states]
         for _ in range(self.config.physics_substeps):
             for i in moving:
@@ -396,6 +409,68 @@ class World:
                 qx, qy, qz, qw = get_pose(self.car_ids[i], physicsClientId=cid)[1]
                 yaws[i] = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
         self._refresh_states()
+
+    def _out_of_reach(self, moving: list[int]) -> bool:
+        """Whether no moving car can touch a box or another car within this control step.
+
+        Bounding circles: a car covers at most ``max_speed * control_dt`` per step,
+        so pairs farther apart than their radii plus that reach (plus a margin)
+        cannot meet, and the contact solver has nothing to do.
+        """
+        spec = self.config.car
+        reach = spec.max_speed * self.config.control_dt
+        r_car = 0.5 * math.hypot(spec.length, spec.width)
+        states = self._states
+        for i in moving:
+            xi, yi = states[i].x, states[i].y
+            for bx, by, rb in self._box_circles:
+                lim = r_car + rb + reach + REACH_MARGIN
+                if (xi - bx) ** 2 + (yi - by) ** 2 < lim * lim:
+                    return False
+            for j, other in enumerate(states):
+                if j == i or (j < i and not self._parked[j]):
+                    continue  # itself, or a moving pair already checked
+                lim = 2.0 * r_car + reach * (1.0 if self._parked[j] else 2.0) + REACH_MARGIN
+                if (xi - other.x) ** 2 + (yi - other.y) ** 2 < lim * lim:
+                    return False
+        return True
+
+    def _coast(self, moving: list[int]) -> None:
+        """:meth:`step` for cars out of everyone's reach: the bicycle model and the
+        integration PyBullet would do (position += velocity dt, yaw += yaw rate dt, no
+        forces act) in Python, then one pose update per car in PyBullet."""
+        spec = self.config.car
+        dt = self.config.physics_dt
+        max_dv = spec.max_accel * dt
+        max_dsteer = spec.steering_rate_deg * dt
+        inv_wheelbase = 1.0 / spec.wheelbase
+        cid = self._cid
+        z = spec.height / 2
+        reset_pose = pybullet.resetBasePositionAndOrientation
+        reset_velocity = pybullet.resetBaseVelocity
+        for i in moving:
+            st = self._states[i]
+            x, y, yaw = st.x, st.y, st.yaw
+            steer, speed = self._car_steer[i], self._car_speed[i]
+            target_steer, target_speed = self._cmd[i]
+            vx = vy = yaw_rate = 0.0
+            for _ in range(self.config.physics_substeps):
+                steer += min(max(target_steer - steer, -max_dsteer), max_dsteer)
+                speed += min(max(target_speed - speed, -max_dv), max_dv)
+                yaw_rate = speed * math.tan(math.radians(steer)) * inv_wheelbase
+                vx, vy = speed * math.cos(yaw), speed * math.sin(yaw)
+                x += vx * dt
+                y += vy * dt
+                yaw = math.remainder(yaw + yaw_rate * dt, math.tau)
+            self._car_steer[i], self._car_speed[i] = steer, speed
+            body = self.car_ids[i]
+            half = 0.5 * yaw
+            reset_pose(
+                body, (x, y, z), (0.0, 0.0, math.sin(half), math.cos(half)), physicsClientId=cid
+            )
+            # The velocity PyBullet would hold, for a physics step that follows this one.
+            reset_velocity(body, (vx, vy, 0.0), (0.0, 0.0, yaw_rate), physicsClientId=cid)
+            self._states[i] = CarState(x, y, yaw, speed, steer, vx, vy, yaw_rate)
 
     def set_parked(self, index: int, parked: bool) -> None:
         """A parked car is not driven (it waits off the track, out of everyone's way)."""

@@ -13,6 +13,7 @@ Results that need no trigonometry must be bit-identical; the others agree to
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -117,6 +118,13 @@ def test_project_one_point_matches_batch(track: Track) -> None:
         np.asarray(getattr(one, f)).shape == getattr(batch, f).shape[1:] for f in batch._fields
     )
     assert isinstance(one.progress, np.ndarray) and one.progress.ndim == 0
+    # The scalar form the envs use step by step: the same values as Python scalars.
+    for p, f in zip(pts[::7], fast[::7], strict=True):
+        scalar = track.project_point(float(p[0]), float(p[1]))
+        for field in batch._fields:
+            got, want = getattr(scalar, field), getattr(f, field)
+            assert np.array_equal(np.asarray(got), want), field
+            assert not isinstance(got, np.ndarray), field
     # The pure-pursuit helper is the same projection distance.
     along = np.array([track._along(float(x), float(y)) for x, y in pts])
     assert np.array_equal(along, batch.projection_distance)
@@ -148,6 +156,9 @@ def test_wheels_and_all_wheels_on_track_match_batch(track: Track) -> None:
         np.testing.assert_allclose(fast, batch, rtol=0, atol=TRIG_ATOL)
         assert np.array_equal(track.on_track(fast), track._on_track_batch(fast))
         assert track.all_wheels_on_track(x, y, yaw) == bool(track._on_track_batch(fast).all())
+        four = track.wheels_on_track(float(x), float(y), float(yaw), 0.3, 0.2)
+        assert four == tuple(bool(v) for v in track._on_track_batch(fast))
+        assert all(type(v) is bool for v in four)
 
 
 def test_pose_at_few_distances_matches_batch(track: Track) -> None:
@@ -173,6 +184,9 @@ def test_pose_at_few_distances_matches_batch(track: Track) -> None:
         [track._pose_one(float(di), float(li)) for di, li in zip(d, lat, strict=True)]
     )
     np.testing.assert_allclose(helper, fast, rtol=0, atol=0)
+    scalar = [track.pose_point(float(di), float(li)) for di, li in zip(d, lat, strict=True)]
+    assert all(type(v) is float for row in scalar[:20] for v in row)
+    np.testing.assert_allclose(np.array(scalar), fast, rtol=0, atol=0)
     # Five distances, with a scalar and with a per-distance lateral offset.
     for i in range(0, 200, 5):
         five = d[i : i + 5]
@@ -210,6 +224,10 @@ def test_non_finite_and_odd_inputs_take_the_batch_path() -> None:
         assert not track.on_track(np.array([0.0, np.nan]))
     x, _, _ = track.pose_at(np.nan)
     assert np.isnan(x)
+    assert np.isnan(track.pose_point(math.nan)[0])
+    assert np.isnan(track.project_point(math.nan, 0.0).distance_from_center)
+    with np.errstate(invalid="ignore"):
+        assert track.wheels_on_track(math.inf, 0.0, 0.0) == (False,) * 4
     x32, _, _ = track.pose_at(np.float32(1.3))
     x64, _, _ = track.pose_at(np.array([np.float32(1.3)] * 9, dtype=np.float32))
     assert float(x32) == float(x64[0])

@@ -21,7 +21,7 @@ from racing.obstacles import ObstacleConfig, box_poses
 from racing.params import SceneObject, objects_fields, race_fields, wrap_degrees
 from racing.rewards import RewardSpec, call_reward_function, compute_terms
 from racing.sensors import CameraConfig, CameraRenderer, car_features, make_camera
-from racing.track import Track, TrackProjection
+from racing.track import PointProjection, Track
 from racing.world import World, WorldConfig
 
 # Episode-ending rules, as in DeepRacer's simulator.
@@ -126,7 +126,7 @@ class RaceCore:
         self._waypoints = [(float(x), float(y)) for x, y in track.waypoints]
         self._race_order: list[int] = []
         # Per-step caches: one projection and one feature vector per car and step.
-        self._proj: list[TrackProjection | None] = []
+        self._proj: list[PointProjection | None] = []
         self._features_cache: dict[int, NDArray[np.float32]] = {}
         self._box_objects: list[SceneObject] = []
 
@@ -218,22 +218,23 @@ class RaceCore:
         self._proj = [None] * n
         lap_flags = [False] * n
         deltas = [0.0] * n
+        closed, length = self.track.closed, self.track.length
         for i in range(n):
             tr = self.trackers[i]
             if not tr.active:
                 continue
             st = self.world.car_state(i)
-            proj = self.track.project(np.array([st.x, st.y]))
+            proj = self.track.project_point(st.x, st.y)
             self._proj[i] = proj
-            dist = float(proj.projection_distance)
+            dist = proj.projection_distance
             delta = dist - tr.last_distance
-            if self.track.closed:
-                delta = (delta + self.track.length / 2) % self.track.length - self.track.length / 2
+            if closed:
+                delta = (delta + length / 2) % length - length / 2
             tr.last_distance = dist
             tr.travelled += delta
             tr.best_travelled = max(tr.best_travelled, tr.travelled)
             tr.steps += 1
-            new_progress = float(np.clip(100.0 * tr.travelled / tr.race_length, 0.0, 100.0))
+            new_progress = min(max(100.0 * tr.travelled / tr.race_length, 0.0), 100.0)
             deltas[i] = new_progress - tr.progress
             tr.reverse_steps = tr.reverse_steps + 1 if delta < 0 else 0
             moved = math.hypot(st.x - tr.last_xy[0], st.y - tr.last_xy[1])
@@ -306,19 +307,19 @@ class RaceCore:
                     math.degrees(st.yaw),
                     st.speed,
                     "car",
-                    float(proj.projection_distance),
-                    bool(proj.is_left_of_center),
-                    float(proj.distance_from_center),
+                    proj.projection_distance,
+                    proj.is_left_of_center,
+                    proj.distance_from_center,
                 )
             )
         return objs
 
-    def _projection(self, index: int) -> TrackProjection:
+    def _projection(self, index: int) -> PointProjection:
         """The car's track projection this step (computed once)."""
         proj = self._proj[index]
         if proj is None:
             st = self.world.car_state(index)
-            proj = self._proj[index] = self.track.project(np.array([st.x, st.y]))
+            proj = self._proj[index] = self.track.project_point(st.x, st.y)
         return proj
 
     def _refresh_box_objects(self) -> None:
@@ -344,6 +345,9 @@ class RaceCore:
         self, lap_flags: list[bool], progress_deltas: list[float], overtakes: list[int]
     ) -> None:
         n = self.config.num_cars
+        car = self.config.world.car
+        fov = self.config.camera.fov_h if self.config.camera else 1.13
+        track = self.track
         self.params = []
         self.terms = []
         self.reward = []
@@ -352,43 +356,36 @@ class RaceCore:
             tr = self.trackers[i]
             st = self.world.car_state(i)
             proj = self._projection(i)
-            wheels_on = self.track.on_track(
-                self.track.wheel_positions(
-                    st.x, st.y, st.yaw, self.config.world.car.length, self.config.world.car.width
-                )
-            )
+            wheels_on = track.wheels_on_track(st.x, st.y, st.yaw, car.length, car.width)
             objects = self.scene_objects(i)
-            fov = self.config.camera.fov_h if self.config.camera else 1.13
             obj = objects_fields(
-                self.track.length,
-                self.track.closed,
+                track.length,
+                track.closed,
                 st.x,
                 st.y,
                 st.yaw,
-                float(proj.projection_distance),
+                proj.projection_distance,
                 objects,
                 fov,
             )
             crashed = bool(self.world.car_contacts(i)) if tr.active else False
-            offtrack = bool(not np.any(wheels_on)) if tr.active else False
+            offtrack = (True not in wheels_on) if tr.active else False
             params: dict[str, Any] = {
-                "all_wheels_on_track": bool(np.all(wheels_on)),
+                "all_wheels_on_track": False not in wheels_on,
                 "x": st.x,
                 "y": st.y,
                 "heading": wrap_degrees(math.degrees(st.yaw)),
-                "distance_from_center": float(proj.distance_from_center),
-                "projection_distance": float(proj.projection_distance),
+                "distance_from_center": proj.distance_from_center,
+                "projection_distance": proj.projection_distance,
                 "progress": tr.progress,
                 "steps": tr.steps,
                 "speed": float(tr.command[1]),
                 "steering_angle": float(tr.command[0]),
-                "track_width": float(proj.track_width),
-                "track_length": float(self.track.length),
+                "track_width": proj.track_width,
+                "track_length": float(track.length),
                 "waypoints": self._waypoints,
-                "closest_waypoints": [
-                    int(v) for v in np.asarray(proj.closest_waypoints).reshape(-1)[:2]
-                ],
-                "is_left_of_center": bool(proj.is_left_of_center),
+                "closest_waypoints": list(proj.closest_waypoints),
+                "is_left_of_center": proj.is_left_of_center,
                 "is_reversed": False,
                 **obj,
                 "is_crashed": crashed,
@@ -402,11 +399,11 @@ class RaceCore:
             spec = self.rewards[i]
             fval = call_reward_function(spec.function, params) if spec.function is not None else 0.0
             nearest = min((math.hypot(o.x - st.x, o.y - st.y) for o in objects), default=None)
-            heading_err = st.yaw - math.radians(float(proj.heading))
+            heading_err = st.yaw - math.radians(proj.heading)
             terms = compute_terms(
                 params,
                 progress_delta=progress_deltas[i],
-                max_speed=self.config.world.car.max_speed,
+                max_speed=car.max_speed,
                 heading_error_rad=heading_err,
                 lap_completed=lap_flags[i],
                 overtakes=overtakes[i],

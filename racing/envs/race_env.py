@@ -81,6 +81,7 @@ class ActionMap:
             # Learners want a normalised Box; the physical ranges live here.
             self.low = np.array([-car.max_steering_deg, lo])
             self.high = np.array([car.max_steering_deg, hi])
+            self._bounds = (-car.max_steering_deg, float(lo), car.max_steering_deg, float(hi))
             self.space: spaces.Space[Any] = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         else:
             table = (
@@ -102,17 +103,26 @@ class ActionMap:
                 raise ValueError(f"discrete action {a} out of range [0, {len(self.table)})")
             steer, speed = self.table[a]
             return float(steer), float(speed)
-        arr = np.asarray(action, dtype=np.float64).reshape(-1)
-        if arr.shape != (2,) or not np.all(np.isfinite(arr)):
+        if isinstance(action, np.ndarray) and action.shape == (2,) and action.dtype.kind == "f":
+            # The common case, without building a new array.
+            v0, v1 = action.tolist()
+        else:
+            arr = np.asarray(action, dtype=np.float64).reshape(-1)
+            if arr.shape != (2,):
+                raise ValueError(
+                    f"continuous action must be 2 finite numbers (steering, speed), got {action!r}"
+                )
+            v0, v1 = float(arr[0]), float(arr[1])
+        if not (math.isfinite(v0) and math.isfinite(v1)):
             raise ValueError(
                 f"continuous action must be 2 finite numbers (steering, speed), got {action!r}"
             )
-        a0 = min(max(float(arr[0]), -1.0), 1.0)
-        a1 = min(max(float(arr[1]), -1.0), 1.0)
-        lo, hi = self.low, self.high
+        a0 = min(max(v0, -1.0), 1.0)
+        a1 = min(max(v1, -1.0), 1.0)
+        lo0, lo1, hi0, hi1 = self._bounds
         return (
-            float(lo[0] + (a0 + 1.0) / 2.0 * (hi[0] - lo[0])),
-            float(lo[1] + (a1 + 1.0) / 2.0 * (hi[1] - lo[1])),
+            lo0 + (a0 + 1.0) / 2.0 * (hi0 - lo0),
+            lo1 + (a1 + 1.0) / 2.0 * (hi1 - lo1),
         )
 
     def encode(self, steering_deg: float, speed: float) -> Any:
