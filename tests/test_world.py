@@ -65,9 +65,13 @@ def test_contacts_are_not_missed_at_full_speed(obstacle: str) -> None:
     hit_steps = []
     coasted = []
     for w in (World(track), _forced_physics(World(track))):
-        coast = w._coast
-        calls = []
-        w._coast = lambda moving, coast=coast, calls=calls: (calls.append(1), coast(moving))[1]  # type: ignore[method-assign]
+        calls: list[int] = []
+
+        def counting_coast(moving: list[int], w: World = w, calls: list[int] = calls) -> None:
+            calls.append(1)
+            World._coast(w, moving)
+
+        w._coast = counting_coast  # type: ignore[method-assign]
         w.add_car(x0, y0, yaw0)
         aim = math.atan2(y1 - y0, x1 - x0)
         w.reset_car(0, x0, y0, aim, speed=4.0)
