@@ -406,6 +406,9 @@ class FastCamera:
         tan_v = float(np.float32(math.tan(config.fov_v / 2.0)))
         self._tan = (tan_v * config.width / config.height, tan_v)
         self._setup_masks()
+        # The picture mode's textures (about 0.3 s per track, shared) are built here,
+        # with the env, rather than inside its first step.
+        self._mode("gray" if config.grayscale else "rgb")
 
     # ------------------------------------------------------------------ geometry
     def _lens_geometry(self) -> list[_LensGeometry]:
@@ -799,7 +802,6 @@ class FastCamera:
             inner = _inset_half_pixel(c, r)
             if inner is not None:
                 shapes[k] = (inner, (min(c), max(c), min(r), max(r)))
-        paint_rows: list[bool] | None = None
         for (pts_k, (c_lo, c_hi, r_lo, r_hi)), (_, colour, is_strip) in zip(
             shapes, jobs, strict=True
         ):
@@ -812,11 +814,9 @@ class FastCamera:
             r0, r1 = max(0, math.floor(r_lo)), min(cfg.height, math.ceil(r_hi) + 1)
             if c1 <= c0 or r1 <= r0:
                 continue
-            if paint_rows is None:
-                paint_rows = np.any(self._paint_mask, axis=1).astype(bool).tolist()
-            if not any(paint_rows[r0:r1]):
-                continue
             box = (slice(r0, r1), slice(c0, c1))
+            if not cv2.countNonZero(self._paint_mask[box]):
+                continue  # no paint where the strip lies: nothing hides it
             scratch = self._scratch
             cv2.fillConvexPoly(scratch, pts_k, (255,), cv2.LINE_8, _SUBPIXEL_BITS)
             mask = scratch[box]
@@ -908,42 +908,43 @@ def _inset_half_pixel(cols: list[float], rows: list[float]) -> NDArray[np.int32]
     edge in by half a pixel in x and in y (the polygon minus a pixel square) makes
     cv2 fill about those pixels. Plain floats: the polygons have 3 to 6 vertices.
     """
-    k = len(cols)
+    cols_next = cols[1:] + cols[:1]
+    rows_next = rows[1:] + rows[:1]
     area2 = 0.0
-    for i in range(k):
-        j = (i + 1) % k
-        area2 += cols[i] * rows[j] - cols[j] * rows[i]
+    for c0, r0, c1, r1 in zip(cols, rows, cols_next, rows_next, strict=True):
+        area2 += c0 * r1 - c1 * r0
     if abs(area2) < 1e-9:
         return None
     sign = 1.0 if area2 > 0 else -1.0
     lines = []  # inward unit normal (nx, ny) and offset: nx * x + ny * y >= off
-    for i in range(k):
-        j = (i + 1) % k
-        ex, ey = cols[j] - cols[i], rows[j] - rows[i]
-        length = math.hypot(ex, ey)
+    hypot = math.hypot
+    for c0, r0, c1, r1 in zip(cols, rows, cols_next, rows_next, strict=True):
+        ex, ey = c1 - c0, r1 - r0
+        length = hypot(ex, ey)
         if length < 1e-9:
             continue
-        nx, ny = -ey * sign / length, ex * sign / length
-        lines.append((nx, ny, nx * cols[i] + ny * rows[i] + 0.5 * (abs(nx) + abs(ny))))
+        inv = sign / length
+        nx, ny = -ey * inv, ex * inv
+        lines.append((nx, ny, nx * c0 + ny * r0 + 0.5 * (abs(nx) + abs(ny))))
     m = len(lines)
     if m < 3:
         return None
     xs, ys = [], []
-    for i in range(m):
-        ax, ay, ao = lines[i - 1]
-        bx, by, bo = lines[i]
+    ax, ay, ao = lines[-1]
+    for bx, by, bo in lines:
         det = ax * by - ay * bx
         if abs(det) < 1e-12:
             return None
         xs.append((ao * by - bo * ay) / det)
         ys.append((ax * bo - bx * ao) / det)
+        ax, ay, ao = bx, by, bo
     new2 = 0.0
-    for i in range(m):
-        j = (i + 1) % m
-        new2 += xs[i] * ys[j] - xs[j] * ys[i]
+    for x0, y0, x1, y1 in zip(xs, ys, xs[1:] + xs[:1], ys[1:] + ys[:1], strict=True):
+        new2 += x0 * y1 - x1 * y0
     if new2 * area2 <= 0 or abs(new2) > abs(area2):
         return None
     scale, lim = float(1 << _SUBPIXEL_BITS), float(1 << 28)
+    # Vertices far off-screen (a face reaching behind the lens' side) stay in int32.
     return np.array(
         [
             (round(min(max(x * scale, -lim), lim)), round(min(max(y * scale, -lim), lim)))

@@ -53,8 +53,6 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-import numpy as np
-
 
 @dataclass(frozen=True)
 class SceneObject:
@@ -168,7 +166,7 @@ def race_fields(
         "other_cars_heading": head,
         "other_cars_speed": speed,
         "other_cars_progress_gap": [float(g) for g in progress_gaps],
-        "closest_car": int(np.argmin(dist)) if dist else -1,
+        "closest_car": min(range(len(dist)), key=dist.__getitem__) if dist else -1,
         "race_position": int(position),
         "num_cars": int(num_cars),
     }

@@ -240,5 +240,7 @@ def car_features(
         dx, dy = ax - state.x, ay - state.y
         feats.append((c * dx + s * dy) / 3.0)
         feats.append((-s * dx + c * dy) / 3.0)
-    bound = FEATURE_BOUND
-    return np.array([min(max(v, -bound), bound) for v in feats], dtype=np.float32)
+    out = np.array(feats, dtype=np.float32)
+    if max(feats) > FEATURE_BOUND or min(feats) < -FEATURE_BOUND:  # rare: far off the track
+        np.clip(out, -FEATURE_BOUND, FEATURE_BOUND, out=out)
+    return out

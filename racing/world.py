@@ -413,25 +413,45 @@ class World:
     def _out_of_reach(self, moving: list[int]) -> bool:
         """Whether no moving car can touch a box or another car within this control step.
 
-        Bounding circles: a car covers at most ``max_speed * control_dt`` per step,
-        so pairs farther apart than their radii plus that reach (plus a margin)
-        cannot meet, and the contact solver has nothing to do.
+        Bounding circles, and a bound on how far each car can stray from straight
+        motion at its current velocity ``v0``: over the step its velocity differs
+        from ``v0`` by at most the speed change (``max_accel`` per second) plus the
+        turn (current speed times the heading change at the highest yaw rate), so
+        its path stays within ``drift`` of ``p0 + v0 t``. Two bodies closer than
+        their radii plus ``|v0_i - v0_j| T`` plus their drifts might meet; farther
+        apart they cannot, and the contact solver has nothing to do.
         """
         spec = self.config.car
-        reach = spec.max_speed * self.config.control_dt
+        k = self.config.physics_substeps
+        dt = self.config.physics_dt
+        period = self.config.control_dt
+        max_dv = spec.max_accel * dt
+        tan_steer = math.tan(math.radians(spec.max_steering_deg)) / spec.wheelbase
         r_car = 0.5 * math.hypot(spec.length, spec.width)
         states = self._states
+        vel: dict[int, tuple[float, float, float]] = {}
+        for i in moving:
+            st = states[i]
+            speed = self._car_speed[i]
+            top = min(spec.max_speed, speed + k * max_dv)
+            # Sum over sub-steps m = 1..k of (m dv + speed (m - 1) omega dt) dt.
+            drift = dt * (max_dv * k * (k + 1) / 2 + speed * top * tan_steer * dt * k * (k - 1) / 2)
+            vel[i] = (speed * math.cos(st.yaw), speed * math.sin(st.yaw), drift)
         for i in moving:
             xi, yi = states[i].x, states[i].y
+            vxi, vyi, drift_i = vel[i]
+            own = r_car + drift_i + REACH_MARGIN
+            lim = own + math.hypot(vxi, vyi) * period
             for bx, by, rb in self._box_circles:
-                lim = r_car + rb + reach + REACH_MARGIN
-                if (xi - bx) ** 2 + (yi - by) ** 2 < lim * lim:
+                gap = lim + rb
+                if (xi - bx) ** 2 + (yi - by) ** 2 < gap * gap:
                     return False
             for j, other in enumerate(states):
-                if j == i or (j < i and not self._parked[j]):
+                if j == i or (j < i and j in vel):
                     continue  # itself, or a moving pair already checked
-                lim = 2.0 * r_car + reach * (1.0 if self._parked[j] else 2.0) + REACH_MARGIN
-                if (xi - other.x) ** 2 + (yi - other.y) ** 2 < lim * lim:
+                vxj, vyj, drift_j = vel.get(j, (0.0, 0.0, 0.0))
+                gap = own + r_car + drift_j + math.hypot(vxi - vxj, vyi - vyj) * period
+                if (xi - other.x) ** 2 + (yi - other.y) ** 2 < gap * gap:
                     return False
         return True
 

@@ -111,3 +111,44 @@ def test_parked_cars_and_far_boxes_do_not_force_physics() -> None:
     w.move_box(0, x + 0.5, y, 0.0)  # a box just ahead: the solver must run
     assert not w._out_of_reach([0])
     w.close()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_crowded_random_driving_matches_forced_physics(seed: int) -> None:
+    """Four cars close together, random commands (they bump into each other and a
+    box): every step, the free world's states and contacts equal the forced world's."""
+    track = get_track("reinvent2018")
+    rng = np.random.default_rng(seed)
+    worlds = [World(track), _forced_physics(World(track))]
+    coasted = [0]
+    coast = worlds[0]._coast
+
+    def counting_coast(moving: list[int]) -> None:
+        coasted[0] += 1
+        coast(moving)
+
+    worlds[0]._coast = counting_coast  # type: ignore[method-assign]
+    start = float(rng.uniform(0, track.length))
+    poses = [track.pose_at(start + 0.7 * k, 0.15 * (-1) ** k) for k in range(4)]
+    bx, by, byaw = (float(v) for v in track.pose_at(start + 6.0))
+    speeds = rng.uniform(0.5, 2.0, 4).tolist()
+    for w in worlds:
+        for k, (x, y, yaw) in enumerate(poses):
+            w.add_car(float(x), float(y), float(yaw))
+            w.reset_car(k, float(x), float(y), float(yaw), speed=speeds[k])
+        w.add_box(bx, by, byaw)
+    for _ in range(120):
+        commands = [(float(rng.uniform(-30, 30)), float(rng.uniform(0.1, 4.0))) for _ in range(4)]
+        for w in worlds:
+            for k, cmd in enumerate(commands):
+                w.set_action(k, *cmd)
+            w.step()
+        free, forced = worlds
+        assert free._contacts == forced._contacts
+        for k in range(4):
+            a, b = free.car_state(k), forced.car_state(k)
+            assert (a.x, a.y, a.speed) == pytest.approx((b.x, b.y, b.speed), abs=ATOL)
+            assert math.remainder(a.yaw - b.yaw, math.tau) == pytest.approx(0.0, abs=ATOL)
+    assert coasted[0] > 0
+    for w in worlds:
+        w.close()
