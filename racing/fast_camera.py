@@ -110,7 +110,7 @@ _LIGHT_UNIT = tuple(float(v) for v in _light())
 def face_intensity(normal: NDArray[np.float64] | tuple[float, float, float]) -> float:
     """TinyRenderer's light intensity of a flat face with a true (unit) normal."""
     lx, ly, lz = _LIGHT_UNIT
-    nx, ny, nz = (float(v) for v in normal)
+    nx, ny, nz = normal
     n_dot_l = nx * lx + ny * ly + nz * lz
     reflect_z = 2.0 * n_dot_l * nz - lz
     specular = max(0.0, reflect_z) ** SPECULAR_EXPONENT
@@ -382,6 +382,7 @@ class _LensGeometry:
     height: float
     rays: NDArray[np.float64]  # (3, 3): car-frame ray = rays @ (col, row, 1); view depth 1
     basis: NDArray[np.float64]  # (3, 3) rows: right, up, forward (car frame)
+    basis_rows: list[list[float]]  # the same, as plain floats (used per frame)
 
 
 class FastCamera:
@@ -431,7 +432,7 @@ class FastCamera:
         if cfg.stereo:
             half = cfg.stereo_baseline / 2
             offsets = [(cfg.mount_forward, half), (cfg.mount_forward, -half)]
-        return [_LensGeometry(o, cfg.mount_height, rays, basis) for o in offsets]
+        return [_LensGeometry(o, cfg.mount_height, rays, basis, basis.tolist()) for o in offsets]
 
     def _setup_masks(self) -> None:
         cfg = self.config
@@ -607,7 +608,7 @@ class FastCamera:
                 layer[self._beyond_far & np.any(layer != mt.sky, axis=-1)] = mt.ground
                 layer[self._sky] = mt.sky
             else:
-                layer, border_cov, paint, _ = cv2.split(low)
+                layer, border_cov, paint = (cv2.extractChannel(low, k) for k in range(3))
                 centre_cov = up
                 cv2.max(layer, self._cap(mode, mt), dst=layer)
             cv2.threshold(border_cov, 127, 255, cv2.THRESH_BINARY, dst=border_cov)
@@ -676,8 +677,10 @@ class FastCamera:
         eh = lens.height
         c, s = math.cos(yaw), math.sin(yaw)
         # World -> camera (right, up, depth) rotation, rows.
-        basis = lens.basis @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = basis.tolist()
+        (l00, l01, l02), (l10, l11, l12), (l20, l21, l22) = lens.basis_rows
+        b00, b01, b02 = l00 * c - l01 * s, l00 * s + l01 * c, l02
+        b10, b11, b12 = l10 * c - l11 * s, l10 * s + l11 * c, l12
+        b20, b21, b22 = l20 * c - l21 * s, l20 * s + l21 * c, l22
         tan_h, tan_v = self._tan
         norm_h, norm_v = math.hypot(1.0, tan_h), math.hypot(1.0, tan_v)
         near, far = cfg.near, cfg.far
@@ -830,7 +833,10 @@ class FastCamera:
         if mode == "label":
             return (CLASS_OBJECT,)
         inten = face_intensity(normal)
-        r, g, b = (min(255, math.floor(v * inten + 1e-9)) for v in base)
+        floor = math.floor
+        r = min(255, floor(base[0] * inten + 1e-9))
+        g = min(255, floor(base[1] * inten + 1e-9))
+        b = min(255, floor(base[2] * inten + 1e-9))
         if mode == "rgb":
             return (r, g, b)
         gray = self._gray_cache.get((r, g, b))
