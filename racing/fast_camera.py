@@ -9,8 +9,9 @@ that is rasterised once per track. Per lens and frame there are two
 z=0 shows, border coverage, paint colour) and the centre-line coverage at its
 own height; the exact heights matter, since the parallax between layers a few
 millimetres apart moves thin lines by a good part of their width. Boxes and
-cars are drawn on top as projected, near-plane-clipped, flat-shaded convex
-faces in back-to-front order (ordered by separating lines of their footprints).
+cars are drawn on top by ray casting: each pixel's ray is intersected with the
+faces that look at the lens, in front of the near plane, nearest first, with
+TinyRenderer's flat shading (the compiled loops are in :mod:`racing.raster`).
 
 Matching TinyRenderer (PyBullet's ``examples/TinyRenderer``), facts that the
 pictures depend on:
@@ -37,8 +38,8 @@ pictures depend on:
 * Background: white.
 
 Agreement over 240 poses on every shipped track with bodies in view
-(``tools/compare_renderers.py``): class-mask IoU about 0.995 road, 0.97
-border+centre line, 0.99 bodies; mean absolute grayscale difference about 0.4.
+(``tools/compare_renderers.py``): class-mask IoU about 0.996 road, 0.98
+border+centre line, 0.9997 bodies; mean absolute grayscale difference about 0.3.
 
 Thin painted lines are kept exact to a fraction of a texel by storing their
 area coverage at 1 cm per texel (rasterised at 1.25 mm and area-averaged),
@@ -58,6 +59,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from racing.raster import MODE_GRAY, MODE_LABEL, MODE_RGB, compose_gray, draw_boxes
 from racing.world import (
     BORDER_RGBA,
     BORDER_Z,
@@ -96,7 +98,6 @@ CLASS_SKY, CLASS_GROUND, CLASS_ROAD, CLASS_BORDER, CLASS_CENTERLINE, CLASS_OBJEC
 _TEXEL = 0.01  # metres per texel of the coverage textures
 _SUPERSAMPLE = 8  # rasterisation sub-texels per texel side (edges to about 1 mm)
 _SHADE_TEXEL = 0.04  # metres per texel of the (smooth) paint-colour texture
-_SUBPIXEL_BITS = 8  # fixed-point bits for polygon vertices
 
 
 def _light() -> NDArray[np.float64]:
@@ -105,6 +106,10 @@ def _light() -> NDArray[np.float64]:
 
 
 _LIGHT_UNIT = tuple(float(v) for v in _light())
+_LIGHT_ARRAY = np.array(_LIGHT_UNIT)
+_SHADING = np.array((AMBIENT, DIFFUSE, SPECULAR, SPECULAR_EXPONENT))
+_PAINT_TOP = (BORDER_Z + CENTERLINE_Z) / 2  # bodies' strips below this hide behind paint
+_MODE_CODES = {"gray": MODE_GRAY, "rgb": MODE_RGB, "label": MODE_LABEL}
 
 
 def face_intensity(normal: NDArray[np.float64] | tuple[float, float, float]) -> float:
@@ -386,7 +391,7 @@ class _LensGeometry:
 
 
 class FastCamera:
-    """On-car camera by homography lookups and polygons; same API as BulletCamera.
+    """On-car camera by homography lookups and ray-cast boxes; same API as BulletCamera.
 
     ``render(world, car_index)`` returns uint8 (H, W, C) exactly like
     :class:`racing.sensors.BulletCamera` (grayscale or RGB, mono or stereo, any
@@ -461,7 +466,18 @@ class FastCamera:
         ).astype(np.uint8)[r0:]
         self._caps: dict[str, NDArray[np.uint8]] = {}
         self._paint_mask = np.zeros((cfg.height, cfg.width), dtype=np.uint8)
-        self._scratch = np.zeros((cfg.height, cfg.width), dtype=np.uint8)
+        self._zbuf = np.empty((cfg.height, cfg.width), dtype=np.float64)
+        # Pixel (i, r) samples the camera ray (a_x i + b_x, a_y r + b_y, 1) (see _lens_geometry).
+        tan_h, tan_v = self._tan
+        self._pixel_ray = np.array(
+            (
+                2.0 * tan_h / cfg.width,
+                -tan_h,
+                -2.0 * tan_v / cfg.height,
+                tan_v - 2.0 * tan_v / cfg.height,
+            )
+        )
+        self._clip = np.array((cfg.near, cfg.far, tan_h, tan_v))
         # Output pixel (col, row - row0, 1) -> rays, for the homographies.
         shift = np.array([[1.0, 0, 0], [0, 1.0, r0], [0, 0, 1.0]])
         self._rays_roi_lists = [(lens.rays @ shift).tolist() for lens in self._lenses]
@@ -558,7 +574,7 @@ class FastCamera:
         car_index: int,
         lens_index: int,
         mode: Mode,
-        objects: list[tuple[float, float, float, float, float, float, float, int]],
+        objects: tuple[NDArray[np.float64], NDArray[np.int64]],
     ) -> NDArray[np.uint8]:
         cfg = self.config
         if id(world) != self._world_id:  # rendering another world: its track and bodies
@@ -607,42 +623,84 @@ class FastCamera:
                 centre_cov = cv2.extractChannel(up, 3)
                 layer[self._beyond_far & np.any(layer != mt.sky, axis=-1)] = mt.ground
                 layer[self._sky] = mt.sky
+            elif mode == "gray":
+                compose_gray(
+                    low, up, self._cap(mode, mt), self._paint_valid, img, self._paint_mask, r0
+                )
             else:
                 layer, border_cov, paint = (cv2.extractChannel(low, k) for k in range(3))
                 centre_cov = up
                 cv2.max(layer, self._cap(mode, mt), dst=layer)
-            cv2.threshold(border_cov, 127, 255, cv2.THRESH_BINARY, dst=border_cov)
-            cv2.threshold(centre_cov, 127, 255, cv2.THRESH_BINARY, dst=centre_cov)
-            cv2.max(border_cov, centre_cov, dst=border_cov)
-            cv2.bitwise_and(border_cov, self._paint_valid, dst=border_cov)
-            self._paint_mask[r0:] = border_cov
-            if mode == "label":
-                img[r0:] = _layer_classes(layer, paint, border_cov)
-            else:
-                cv2.copyTo(paint, border_cov, layer)
-                img[r0:] = layer
+            if mode != "gray":
+                self._flat_paint(layer, border_cov, paint, centre_cov, img, mode)
         else:
             self._paint_mask[:] = 0
             if mode == "label":
                 img[:] = CLASS_SKY
         if mode == "label":
             img[:r0] = CLASS_SKY
-        if objects:
-            self._ground_image = img.copy()  # what the strips under paint fall back to
-            self._draw_objects(objects, img, lens, ex, ey, st.yaw, mode)
+        boxes, colours = objects
+        if len(boxes):
+            c, s = math.cos(st.yaw), math.sin(st.yaw)
+            (l00, l01, l02), (l10, l11, l12), (l20, l21, l22) = lens.basis_rows
+            view = np.array(  # world -> camera (right, up, depth) rows
+                (
+                    (l00 * c - l01 * s, l00 * s + l01 * c, l02),
+                    (l10 * c - l11 * s, l10 * s + l11 * c, l12),
+                    (l20 * c - l21 * s, l20 * s + l21 * c, l22),
+                )
+            )
+            draw_boxes(
+                img.reshape(cfg.height, cfg.width, -1),
+                self._zbuf,
+                self._paint_mask,
+                boxes,
+                colours,
+                view,
+                np.array((ex, ey, lens.height)),
+                self._pixel_ray,
+                self._clip,
+                _LIGHT_ARRAY,
+                _SHADING,
+                _PAINT_TOP,
+                _MODE_CODES[mode],
+                CLASS_OBJECT,
+            )
         return img
 
+    def _flat_paint(
+        self,
+        layer: NDArray[np.uint8],
+        border_cov: NDArray[np.uint8],
+        paint: NDArray[np.uint8],
+        centre_cov: NDArray[np.uint8],
+        img: NDArray[np.uint8],
+        mode: Mode,
+    ) -> None:
+        """RGB and label frames: paint where a line's coverage exceeds one half."""
+        r0 = self._row0
+        cv2.threshold(border_cov, 127, 255, cv2.THRESH_BINARY, dst=border_cov)
+        cv2.threshold(centre_cov, 127, 255, cv2.THRESH_BINARY, dst=centre_cov)
+        cv2.max(border_cov, centre_cov, dst=border_cov)
+        cv2.bitwise_and(border_cov, self._paint_valid, dst=border_cov)
+        self._paint_mask[r0:] = border_cov
+        if mode == "label":
+            img[r0:] = _layer_classes(layer, paint, border_cov)
+        else:
+            cv2.copyTo(paint, border_cov, layer)
+            img[r0:] = layer
+
     # ------------------------------------------------------------------ objects
-    def _objects(
-        self, world: World
-    ) -> list[tuple[float, float, float, float, float, float, float, int]]:
-        """(x, y, z, yaw, half x, half y, half z, body id) of every box and car.
+    def _objects(self, world: World) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """(x, y, z, yaw, half x, half y, half z) of every box and car, and their
+        unshaded colours.
 
         Cars come from the world's car states (kept flat on the road, centre at half
         their height), boxes from PyBullet.
         """
         client = world.client
         out = []
+        colours = []
         n_boxes = len(world.box_ids)
         for k, body in enumerate((*world.box_ids, *world.car_ids)):
             info = self._body_cache.get(body)
@@ -651,201 +709,20 @@ class FastCamera:
                 ext = shape[3]
                 info = (ext[0] / 2, ext[1] / 2, ext[2] / 2, _base_rgb(tuple(shape[7])))
                 self._body_cache[body] = info
+            colours.append(info[3])
             if k >= n_boxes:
                 st = world.car_state(k - n_boxes)
-                out.append((st.x, st.y, info[2], st.yaw, info[0], info[1], info[2], body))
+                out.append((st.x, st.y, info[2], st.yaw, info[0], info[1], info[2]))
                 continue
             pos, orn = client.getBasePositionAndOrientation(body)
             qx, qy, qz, qw = orn
             # Boxes stand upright: only the yaw matters.
             yaw = math.atan2(2.0 * (qw * qz + qx * qy), 1.0 - 2.0 * (qy * qy + qz * qz))
-            out.append((pos[0], pos[1], pos[2], yaw, info[0], info[1], info[2], body))
-        return out
-
-    def _draw_objects(
-        self,
-        objects: list[tuple[float, float, float, float, float, float, float, int]],
-        img: NDArray[np.uint8],
-        lens: _LensGeometry,
-        ex: float,
-        ey: float,
-        yaw: float,
-        mode: Mode,
-    ) -> None:
-        """Boxes and cars: visible faces, near-clipped, flat-shaded, back to front."""
-        cfg = self.config
-        eh = lens.height
-        c, s = math.cos(yaw), math.sin(yaw)
-        # World -> camera (right, up, depth) rotation, rows.
-        (l00, l01, l02), (l10, l11, l12), (l20, l21, l22) = lens.basis_rows
-        b00, b01, b02 = l00 * c - l01 * s, l00 * s + l01 * c, l02
-        b10, b11, b12 = l10 * c - l11 * s, l10 * s + l11 * c, l12
-        b20, b21, b22 = l20 * c - l21 * s, l20 * s + l21 * c, l22
-        tan_h, tan_v = self._tan
-        norm_h, norm_v = math.hypot(1.0, tan_h), math.hypot(1.0, tan_v)
-        near, far = cfg.near, cfg.far
-        found = []
-        for obj in objects:
-            px, py, pz, _, hx, hy, hz, _ = obj
-            dx, dy, dz = px - ex, py - ey, pz - eh
-            xr = b00 * dx + b01 * dy + b02 * dz
-            yu = b10 * dx + b11 * dy + b12 * dz
-            d = b20 * dx + b21 * dy + b22 * dz
-            rad = math.sqrt(hx * hx + hy * hy + hz * hz)
-            # Bounding-sphere test against the near and far planes and the four sides.
-            if d + rad < near or d - rad > far:
-                continue
-            if (xr - d * tan_h) / norm_h > rad or (-xr - d * tan_h) / norm_h > rad:
-                continue
-            if (yu - d * tan_v) / norm_v > rad or (-yu - d * tan_v) / norm_v > rad:
-                continue
-            found.append(obj)
-        if not found:
-            return
-        footprints = []
-        for px, py, _, oyaw, hx, hy, _, _ in found:
-            co, so = math.cos(oyaw), math.sin(oyaw)
-            footprints.append(
-                [
-                    (px + co * sx * hx - so * sy * hy, py + so * sx * hx + co * sy * hy)
-                    for sx, sy in ((-1, -1), (1, -1), (1, 1), (-1, 1))
-                ]
-            )
-        order = _back_to_front(footprints, (ex, ey), yaw) if len(found) > 1 else [0]
-        jobs: list[tuple[list[tuple[float, float, float]], tuple[int, ...], bool]] = []
-        for idx in order:
-            px, py, pz, oyaw, hx, hy, hz, body = found[idx]
-            co, so = math.cos(oyaw), math.sin(oyaw)
-            # The eye in the body's frame decides which faces look at it.
-            lx = co * (ex - px) + so * (ey - py)
-            ly = -so * (ex - px) + co * (ey - py)
-            lz = eh - pz
-            faces = []
-            if lx > hx:
-                faces.append((0, (co, so, 0.0)))
-            elif lx < -hx:
-                faces.append((1, (-co, -so, 0.0)))
-            if ly > hy:
-                faces.append((2, (-so, co, 0.0)))
-            elif ly < -hy:
-                faces.append((3, (so, -co, 0.0)))
-            if lz > hz:
-                faces.append((4, (0.0, 0.0, 1.0)))
-            if not faces:
-                continue
-            # Corners in camera coordinates (right, up, depth), plain floats.
-            cx, cy, cz = px - ex, py - ey, pz - eh
-            cam = []
-            for sx, sy, sz in _CORNER_SIGNS_LIST:
-                wx = cx + co * sx * hx - so * sy * hy
-                wy = cy + so * sx * hx + co * sy * hy
-                wz = cz + sz * hz
-                cam.append(
-                    (
-                        b00 * wx + b01 * wy + b02 * wz,
-                        b10 * wx + b11 * wy + b12 * wz,
-                        b20 * wx + b21 * wy + b22 * wz,
-                    )
-                )
-            base = self._body_cache[body][3]
-            # The paint lies a few millimetres above the road, so where it runs up to a
-            # body it hides the body's lowest strip: that strip is redrawn off the paint.
-            split = (_PAINT_TOP - (pz - hz)) / (2.0 * hz) if pz - hz < _PAINT_TOP else 0.0
-            for face, normal in faces:
-                corners = [cam[i] for i in _FACE_CORNERS[face]]
-                jobs.append((corners, self._face_colour(base, normal, mode), False))
-                if face != 4 and split > 0.0:
-                    ups, partner = _FACE_TOPS[face], _FACE_PARTNER[face]
-                    strip = [
-                        _lerp(corners[partner[i]], corners[i], split) if ups[i] else corners[i]
-                        for i in range(4)
-                    ]
-                    jobs.append((strip, (0,), True))
-        if jobs:
-            self._fill_jobs(img, jobs)
-
-    def _fill_jobs(
-        self,
-        img: NDArray[np.uint8],
-        jobs: list[tuple[list[tuple[float, float, float]], tuple[int, ...], bool]],
-    ) -> None:
-        """Project, near-clip and fill the polygons in order (strips: restore the paint).
-
-        Quads wholly past the near plane (nearly all) are projected and inset in one
-        numpy batch when there are many (a batch costs about as much as ten quads
-        done one by one); the few that cross the near plane are clipped one by one.
-        """
-        cfg = self.config
-        near = cfg.near
-        tan_h, tan_v = self._tan
-        w_half, h_half = cfg.width / 2, cfg.height / 2
-        whole_flags = [min(p[2] for p in job[0]) >= near for job in jobs]
-        whole = [k for k, flag in enumerate(whole_flags) if flag]
-        shapes: list[tuple[NDArray[np.int32] | None, tuple[float, float, float, float]]]
-        shapes = [(None, (0.0, 0.0, 0.0, 0.0))] * len(jobs)
-        if len(whole) > _BATCH_MIN:
-            quads = np.array([jobs[k][0] for k in whole])  # (J, 4, 3)
-            cols = (quads[..., 0] / (quads[..., 2] * tan_h) + 1.0) * w_half
-            rows = (1.0 - quads[..., 1] / (quads[..., 2] * tan_v)) * h_half - 1.0
-            pts, ok = _inset_quads(cols, rows)
-            boxes = np.stack([cols.min(1), cols.max(1), rows.min(1), rows.max(1)], axis=1).tolist()
-            for n, k in enumerate(whole):
-                if ok[n]:
-                    shapes[k] = (pts[n], tuple(boxes[n]))
-        for k, (poly, _, _) in enumerate(jobs):
-            if whole_flags[k]:
-                if len(whole) > _BATCH_MIN:
-                    continue
-            else:
-                poly = _clip_near(poly, near)
-                if len(poly) < 3:
-                    continue
-            c = [(p[0] / (p[2] * tan_h) + 1.0) * w_half for p in poly]
-            r = [(1.0 - p[1] / (p[2] * tan_v)) * h_half - 1.0 for p in poly]
-            inner = _inset_half_pixel(c, r)
-            if inner is not None:
-                shapes[k] = (inner, (min(c), max(c), min(r), max(r)))
-        for (pts_k, (c_lo, c_hi, r_lo, r_hi)), (_, colour, is_strip) in zip(
-            shapes, jobs, strict=True
-        ):
-            if pts_k is None:
-                continue  # thinner than a pixel, or behind the lens
-            if not is_strip:
-                cv2.fillConvexPoly(img, pts_k, colour, cv2.LINE_8, _SUBPIXEL_BITS)
-                continue
-            c0, c1 = max(0, math.floor(c_lo)), min(cfg.width, math.ceil(c_hi) + 1)
-            r0, r1 = max(0, math.floor(r_lo)), min(cfg.height, math.ceil(r_hi) + 1)
-            if c1 <= c0 or r1 <= r0:
-                continue
-            box = (slice(r0, r1), slice(c0, c1))
-            if not cv2.countNonZero(self._paint_mask[box]):
-                continue  # no paint where the strip lies: nothing hides it
-            scratch = self._scratch
-            cv2.fillConvexPoly(scratch, pts_k, (255,), cv2.LINE_8, _SUBPIXEL_BITS)
-            mask = scratch[box]
-            cv2.bitwise_and(mask, self._paint_mask[box], dst=mask)
-            cv2.copyTo(self._ground_image[box], mask, img[box])
-            mask[:] = 0
-
-    def _face_colour(
-        self, base: tuple[int, int, int], normal: tuple[float, float, float], mode: Mode
-    ) -> tuple[int, ...]:
-        if mode == "label":
-            return (CLASS_OBJECT,)
-        inten = face_intensity(normal)
-        floor = math.floor
-        r = min(255, floor(base[0] * inten + 1e-9))
-        g = min(255, floor(base[1] * inten + 1e-9))
-        b = min(255, floor(base[2] * inten + 1e-9))
-        if mode == "rgb":
-            return (r, g, b)
-        gray = self._gray_cache.get((r, g, b))
-        if gray is None:
-            if len(self._gray_cache) > 4096:
-                self._gray_cache.clear()
-            gray = int(_gray(np.array([[r, g, b]], dtype=np.uint8))[0])
-            self._gray_cache[(r, g, b)] = gray
-        return (gray,)
+            out.append((pos[0], pos[1], pos[2], yaw, info[0], info[1], info[2]))
+        return (
+            np.array(out, dtype=np.float64).reshape(-1, 7),
+            np.array(colours, dtype=np.int64).reshape(-1, 3),
+        )
 
 
 def _layer_classes(
@@ -859,216 +736,3 @@ def _layer_classes(
     ).astype(np.uint8)
     paint_cls = np.where(paint >= (_L_BORDER + _L_CENTRE) // 2, CLASS_CENTERLINE, CLASS_BORDER)
     return np.where(paint_mask > 0, paint_cls, out).astype(np.uint8)
-
-
-# Box corners: bottom four (counter-clockwise seen from above), then the top four.
-_CORNER_SIGNS = np.array(
-    [
-        [-1, -1, -1],
-        [1, -1, -1],
-        [1, 1, -1],
-        [-1, 1, -1],
-        [-1, -1, 1],
-        [1, -1, 1],
-        [1, 1, 1],
-        [-1, 1, 1],
-    ],
-    dtype=np.float64,
-)
-_PAINT_TOP = (BORDER_Z + CENTERLINE_Z) / 2  # bodies' strips below this hide behind paint
-
-
-def _lerp(
-    a: tuple[float, float, float], b: tuple[float, float, float], t: float
-) -> tuple[float, float, float]:
-    return (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), a[2] + t * (b[2] - a[2]))
-
-
-_CORNER_SIGNS_LIST = [tuple(float(v) for v in row) for row in _CORNER_SIGNS]
-# Faces +x, -x, +y, -y, +z: corner indices around each, and the axis of its normal.
-_FACE_CORNERS = ((1, 2, 6, 5), (0, 4, 7, 3), (2, 3, 7, 6), (0, 1, 5, 4), (4, 5, 6, 7))
-# Per side face: which of its four corners are on top, and each corner's vertical partner
-# (position within the face of the corner above or below it).
-_FACE_TOPS = tuple(tuple(_CORNER_SIGNS[i][2] > 0 for i in face) for face in _FACE_CORNERS)
-_FACE_PARTNER = tuple(
-    tuple(
-        next(
-            (
-                j
-                for j, other in enumerate(face)
-                if other != i and all(_CORNER_SIGNS[other][:2] == _CORNER_SIGNS[i][:2])
-            ),
-            k,
-        )
-        for k, i in enumerate(face)
-    )
-    for face in _FACE_CORNERS
-)
-
-
-def _inset_half_pixel(cols: list[float], rows: list[float]) -> NDArray[np.int32] | None:
-    """A convex polygon moved in by half a pixel, as cv2 fixed-point vertices; None if empty.
-
-    cv2's fill rounds span ends and row ranges outwards by up to half a pixel, while
-    TinyRenderer fills exactly the pixels whose centres are inside. Moving every
-    edge in by half a pixel in x and in y (the polygon minus a pixel square) makes
-    cv2 fill about those pixels. Plain floats: the polygons have 3 to 6 vertices.
-    """
-    cols_next = cols[1:] + cols[:1]
-    rows_next = rows[1:] + rows[:1]
-    area2 = 0.0
-    for c0, r0, c1, r1 in zip(cols, rows, cols_next, rows_next, strict=True):
-        area2 += c0 * r1 - c1 * r0
-    if abs(area2) < 1e-9:
-        return None
-    sign = 1.0 if area2 > 0 else -1.0
-    lines = []  # inward unit normal (nx, ny) and offset: nx * x + ny * y >= off
-    hypot = math.hypot
-    for c0, r0, c1, r1 in zip(cols, rows, cols_next, rows_next, strict=True):
-        ex, ey = c1 - c0, r1 - r0
-        length = hypot(ex, ey)
-        if length < 1e-9:
-            continue
-        inv = sign / length
-        nx, ny = -ey * inv, ex * inv
-        lines.append((nx, ny, nx * c0 + ny * r0 + 0.5 * (abs(nx) + abs(ny))))
-    m = len(lines)
-    if m < 3:
-        return None
-    xs, ys = [], []
-    ax, ay, ao = lines[-1]
-    for bx, by, bo in lines:
-        det = ax * by - ay * bx
-        if abs(det) < 1e-12:
-            return None
-        xs.append((ao * by - bo * ay) / det)
-        ys.append((ax * bo - bx * ao) / det)
-        ax, ay, ao = bx, by, bo
-    new2 = 0.0
-    for x0, y0, x1, y1 in zip(xs, ys, xs[1:] + xs[:1], ys[1:] + ys[:1], strict=True):
-        new2 += x0 * y1 - x1 * y0
-    if new2 * area2 <= 0 or abs(new2) > abs(area2):
-        return None
-    scale, lim = float(1 << _SUBPIXEL_BITS), float(1 << 28)
-    # Vertices far off-screen (a face reaching behind the lens' side) stay in int32.
-    return np.array(
-        [
-            (round(min(max(x * scale, -lim), lim)), round(min(max(y * scale, -lim), lim)))
-            for x, y in zip(xs, ys, strict=True)
-        ],
-        dtype=np.int32,
-    )
-
-
-_BATCH_MIN = 10  # quads per frame above which the numpy batch beats plain floats
-_NEXT = np.array([1, 2, 3, 0])
-_PREV = np.array([3, 0, 1, 2])
-
-
-def _inset_quads(
-    cols: NDArray[np.float64], rows: NDArray[np.float64]
-) -> tuple[NDArray[np.int32], NDArray[np.bool_]]:
-    """:func:`_inset_half_pixel` for a batch of convex quads (J, 4); and which survive."""
-    nc, nr = cols[:, _NEXT], rows[:, _NEXT]
-    area2 = np.sum(cols * nr - nc * rows, axis=1)
-    ex, ey = nc - cols, nr - rows
-    length = np.hypot(ex, ey)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sign = np.where(area2 >= 0, 1.0, -1.0)[:, None] / length
-        nx, ny = -ey * sign, ex * sign
-        off = nx * cols + ny * rows + 0.5 * (np.abs(nx) + np.abs(ny))
-        px, py, po = nx[:, _PREV], ny[:, _PREV], off[:, _PREV]
-        det = px * ny - py * nx
-        x = (po * ny - off * py) / det
-        y = (px * off - nx * po) / det
-        new2 = np.sum(x * y[:, _NEXT] - x[:, _NEXT] * y, axis=1)
-        ok = (
-            (np.abs(area2) > 1e-9)
-            & np.all(length > 1e-9, axis=1)
-            & np.all(np.abs(det) > 1e-12, axis=1)
-            & (new2 * area2 > 0)
-            & (np.abs(new2) <= np.abs(area2))
-        )
-    pts = np.stack([x, y], axis=-1) * float(1 << _SUBPIXEL_BITS)
-    pts = np.where(ok[:, None, None], pts, 0.0)
-    return np.clip(np.round(pts), -(1 << 28), 1 << 28).astype(np.int32), ok
-
-
-def _clip_near(
-    poly: list[tuple[float, float, float]], near: float
-) -> list[tuple[float, float, float]]:
-    """Clip a camera-space polygon to depth >= near (Sutherland-Hodgman), as TinyRenderer does."""
-    out = []
-    k = len(poly)
-    for i in range(k):
-        a, b = poly[i], poly[(i + 1) % k]
-        ina, inb = a[2] >= near, b[2] >= near
-        if ina:
-            out.append(a)
-        if ina != inb:
-            t = (near - a[2]) / (b[2] - a[2])
-            out.append((a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), near))
-    return out
-
-
-Point = tuple[float, float]
-
-
-def _occludes(a: list[Point], b: list[Point], eye: Point) -> int:
-    """+1 if footprint a may hide b from the eye, -1 if b may hide a, 0 if they never overlap.
-
-    Footprints are convex rectangles (4 corners) of upright prisms, which a
-    separating line orders: the one on the eye's side of it is in front.
-    """
-    for poly in (a, b):
-        for i in range(4):
-            (x0, y0), (x1, y1) = poly[i], poly[(i + 1) % 4]
-            nx, ny = y0 - y1, x1 - x0
-            pa = [nx * x + ny * y for x, y in a]
-            pb = [nx * x + ny * y for x, y in b]
-            e = nx * eye[0] + ny * eye[1]
-            if max(pa) <= min(pb):
-                lo, hi = max(pa), min(pb)
-                return 0 if lo <= e <= hi else (1 if e < lo else -1)
-            if max(pb) <= min(pa):
-                lo, hi = max(pb), min(pa)
-                return 0 if lo <= e <= hi else (-1 if e < lo else 1)
-    return 0
-
-
-def _back_to_front(footprints: list[list[Point]], eye: Point, yaw: float) -> list[int]:
-    """Drawing order (far first) of upright prisms: a topological sort of occlusion.
-
-    Only pairs whose bearing intervals (seen from the eye, relative to the view
-    direction `yaw`) overlap can hide one another; the others are not compared.
-    """
-    n = len(footprints)
-    if n == 1:
-        return [0]
-    fx, fy = math.cos(yaw), math.sin(yaw)
-    dist, spans = [], []
-    for f in footprints:
-        offsets = [(x - eye[0], y - eye[1]) for x, y in f]
-        dist.append(min(math.hypot(dx, dy) for dx, dy in offsets))
-        bearings = [math.atan2(fx * dy - fy * dx, fx * dx + fy * dy) for dx, dy in offsets]
-        spans.append((min(bearings), max(bearings)))
-    behind: list[set[int]] = [set() for _ in range(n)]  # behind[i]: drawn before i
-    for i in range(n):
-        for j in range(i + 1, n):
-            if spans[i][0] > spans[j][1] or spans[j][0] > spans[i][1]:
-                continue
-            rel = _occludes(footprints[i], footprints[j], eye)
-            if rel > 0:
-                behind[i].add(j)
-            elif rel < 0:
-                behind[j].add(i)
-    order: list[int] = []
-    done: set[int] = set()
-    while len(order) < n:
-        ready = [i for i in range(n) if i not in done and behind[i] <= done]
-        if not ready:  # interpenetrating bodies: fall back to distance
-            ready = [i for i in range(n) if i not in done]
-        pick = max(ready, key=lambda i: dist[i])
-        order.append(pick)
-        done.add(pick)
-    return order

@@ -45,7 +45,7 @@ class CameraConfig:
     pitch_deg: float = -18.0  # negative looks down at the road
     near: float = 0.03
     far: float = 12.0
-    # "fast": racing.fast_camera (homography + polygons, agrees with "tiny");
+    # "fast": racing.fast_camera (homographies + ray-cast boxes, agrees with "tiny");
     # "tiny"/"egl"/"auto": PyBullet's own renderers, the reference.
     renderer: RendererName = "fast"
 
