@@ -6,14 +6,16 @@ the road, and only the time spent inside ``env.step`` / ``env.reset`` counts,
 so the figures are the env's own cost. The TinyRenderer rows are the
 reference ("before") camera path, measured in the same run as the fast one.
 
-    .venv/bin/python tools/bench_env.py [--steps N] [--track NAME] [--skip-reference]
+    .venv/bin/python tools/bench_env.py [--steps N] [--track NAME] [--repeats R] [--skip-reference]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import statistics
 import time
+from collections.abc import Callable
 from typing import Any
 
 import cv2
@@ -21,6 +23,11 @@ import cv2
 from racing.envs.multicar_env import MultiCarRaceEnv
 from racing.envs.race_env import RaceEnv
 from racing.pure_pursuit import pure_pursuit
+
+try:  # run as a script (tools/ on the path) or imported as tools.bench_env
+    from machine import machine_reference
+except ImportError:
+    from tools.machine import machine_reference
 
 
 def bench_single(steps: int, track: str, **env_kwargs: Any) -> float:
@@ -70,7 +77,18 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=2000)
     parser.add_argument("--track", default="reinvent2018")
     parser.add_argument("--skip-reference", action="store_true", help="skip the TinyRenderer rows")
+    parser.add_argument(
+        "--repeats",
+        type=int,
+        default=3,
+        help="runs per row; the median is reported (a shared machine's speed drifts)",
+    )
     args = parser.parse_args()
+    reps = max(1, args.repeats)
+
+    def median_of(fn: Callable[..., float], *a: Any, **k: Any) -> float:
+        return round(statistics.median(fn(*a, **k) for _ in range(reps)), 1)
+
     # One core means one OpenCV thread too (the fast camera's warps are multi-threaded).
     cv2.setNumThreads(1)
     n, track = args.steps, args.track
@@ -78,25 +96,28 @@ def main() -> None:
         "track": track,
         "steps": n,
         "unit": "env steps per second (joint steps for stage 3)",
+        "repeats": reps,
+        "machine_before": machine_reference(),
     }
-    out["state_1car"] = round(bench_single(n, track, observation="state"), 1)
+    out["state_1car"] = median_of(bench_single, n, track, observation="state")
     for renderer in ("fast", "tiny"):
         if renderer == "tiny" and args.skip_reference:
             continue
         k = n if renderer == "fast" else max(n // 10, 50)
         cam160 = {"renderer": renderer}
         cam84 = {"renderer": renderer, "width": 84, "height": 84}
-        out[f"camera_160x120_gray_1car_{renderer}"] = round(
-            bench_single(k, track, observation="camera", camera=cam160), 1
+        out[f"camera_160x120_gray_1car_{renderer}"] = median_of(
+            bench_single, k, track, observation="camera", camera=cam160
         )
-        out[f"camera_84x84_gray_1car_{renderer}"] = round(
-            bench_single(k, track, observation="camera", camera=cam84), 1
+        out[f"camera_84x84_gray_1car_{renderer}"] = median_of(
+            bench_single, k, track, observation="camera", camera=cam84
         )
         for cars in (2, 4):
-            out[f"stage3_{cars}cars_camera_160x120_gray_{renderer}"] = round(
-                bench_multi(k // 2, track, cars, observation="camera", camera=cam160), 1
+            out[f"stage3_{cars}cars_camera_160x120_gray_{renderer}"] = median_of(
+                bench_multi, k // 2, track, cars, observation="camera", camera=cam160
             )
-    out["stage3_4cars_state"] = round(bench_multi(n // 2, track, 4, observation="state"), 1)
+    out["stage3_4cars_state"] = median_of(bench_multi, n // 2, track, 4, observation="state")
+    out["machine_after"] = machine_reference()
     print(json.dumps(out, indent=2))
 
 

@@ -36,6 +36,11 @@ from racing.sensors import BulletCamera, CameraConfig
 from racing.track import get_track, shipped_track_names
 from racing.world import World
 
+try:  # run as a script (tools/ on the path) or imported as tools.compare_renderers
+    from machine import machine_reference
+except ImportError:
+    from tools.machine import machine_reference
+
 CLASSES = {
     "road": (fc.CLASS_ROAD,),
     "border": (fc.CLASS_BORDER, fc.CLASS_CENTERLINE),
@@ -141,22 +146,6 @@ def place_scene_camera_only(world: World, rng: np.random.Generator) -> None:
     s = float(rng.uniform(0, track.length))
     x, y, heading = (float(np.asarray(v).reshape(-1)[0]) for v in track.pose_at(np.array([s])))
     world.reset_car(0, x, y, math.radians(heading) + float(rng.normal(0, 0.25)))
-
-
-def machine_reference() -> dict[str, float]:
-    """How fast this machine runs plain Python right now, to scale the timings by.
-
-    An idle modern core runs the 2M-iteration loop in about 0.1 s of CPU time.
-    """
-    t0 = time.process_time()
-    total = 0
-    for i in range(2_000_000):
-        total += i
-    return {
-        "python_loop_2M_cpu_s": time.process_time() - t0,
-        "load_average_1min": os.getloadavg()[0],
-        "cpu_count": float(os.cpu_count() or 0),
-    }
 
 
 def _iou(a: NDArray[np.bool_], b: NDArray[np.bool_]) -> tuple[int, int]:
