@@ -73,6 +73,11 @@ class MADDPGConfig:
     updates_per_round: int = 1
     noise_std: float = 0.1  # Gaussian exploration noise, in [-1, 1] action units
     grad_clip: float = 0.5  # max gradient norm per network; 0 disables
+    # TD3's three fixes (Fujimoto et al. 2018; MATD3, Ackermann et al. 2019), off by default:
+    twin_critics: bool = False  # two critics per agent; targets take the smaller
+    target_noise: float = 0.0  # clipped Gaussian noise on the target actions (smoothing)
+    target_noise_clip: float = 0.5
+    policy_delay: int = 1  # critic updates per actor and target update
     critic_input: str = "obs"  # "obs": all observations; "state": env.state()
     actor_hidden: tuple[int, ...] = (64, 64)
     critic_hidden: tuple[int, ...] = (64, 64)
@@ -83,11 +88,19 @@ class MADDPGConfig:
     def __post_init__(self) -> None:
         if self.critic_input not in ("obs", "state"):
             raise ValueError(f"critic_input must be 'obs' or 'state', got {self.critic_input!r}")
-        for name in ("batch_size", "buffer_size", "train_every", "updates_per_round"):
+        for name in (
+            "batch_size",
+            "buffer_size",
+            "train_every",
+            "updates_per_round",
+            "policy_delay",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"MADDPGConfig.{name} must be >= 1, got {getattr(self, name)}")
         if not 0.0 < self.tau <= 1.0:
             raise ValueError(f"MADDPGConfig.tau must be in (0, 1], got {self.tau}")
+        if self.target_noise < 0 or self.target_noise_clip < 0:
+            raise ValueError("MADDPGConfig.target_noise and target_noise_clip must be >= 0")
         self.actor_hidden = tuple(self.actor_hidden)
         self.critic_hidden = tuple(self.critic_hidden)
         self.frozen = tuple(self.frozen)
@@ -157,6 +170,8 @@ class MADDPG:
         self.target_actors: dict[str, Actor] = {}
         self.critics: dict[str, CentralCritic] = {}
         self.target_critics: dict[str, CentralCritic] = {}
+        self.critics2: dict[str, CentralCritic] = {}  # twin critics (TD3), when enabled
+        self.target_critics2: dict[str, CentralCritic] = {}
         self.actor_opts: dict[str, torch.optim.Optimizer] = {}
         self.critic_opts: dict[str, torch.optim.Optimizer] = {}
         for a in self.agents:
@@ -172,13 +187,23 @@ class MADDPG:
             self.target_actors[a] = copy.deepcopy(actor).requires_grad_(False)
             self.target_critics[a] = copy.deepcopy(critic).requires_grad_(False)
             self.actor_opts[a] = torch.optim.Adam(actor.parameters(), lr=cfg.actor_lr, foreach=True)
-            self.critic_opts[a] = torch.optim.Adam(
-                critic.parameters(), lr=cfg.critic_lr, foreach=True
-            )
+            critic_params = list(critic.parameters())
+            if cfg.twin_critics:
+                twin = CentralCritic(critic_spaces, joint_dim, cfg.critic_hidden, cfg.cnn)
+                init_module(twin, self.torch_gen)
+                self.critics2[a] = twin
+                self.target_critics2[a] = copy.deepcopy(twin).requires_grad_(False)
+                critic_params += list(twin.parameters())
+            self.critic_opts[a] = torch.optim.Adam(critic_params, lr=cfg.critic_lr, foreach=True)
 
         # Parameter lists cached once: walking the module tree every update is slow.
         self._params: dict[str, list[torch.Tensor]] = {
             k: list(m.parameters()) for k, m in self._modules().items()
+        }
+        # What each critic optimiser steps: the critic, and its twin when there is one.
+        self._critic_params = {
+            a: self._params[f"critic/{a}"] + self._params.get(f"critic2/{a}", [])
+            for a in self.learning
         }
         state_dim = None
         if isinstance(self.state_space, spaces.Box):
@@ -272,11 +297,22 @@ class MADDPG:
         return torch.cat([actions[a] for a in self.agents], dim=-1)
 
     def target_policy_actions(self, next_obs: Mapping[str, ObsTensor]) -> dict[str, torch.Tensor]:
-        """a' = mu'_j(o'_j) for every agent (a frozen agent's actor is its own target)."""
+        """a' = mu'_j(o'_j) for every agent (a frozen agent's actor is its own target).
+
+        With ``target_noise`` (TD3's target smoothing) the learning agents' target
+        actions get clipped Gaussian noise, so a critic cannot exploit a narrow peak.
+        """
+        cfg = self.config
         with torch.no_grad():
-            return {
+            out = {
                 a: (self.target_actors.get(a) or self.actors[a])(next_obs[a]) for a in self.agents
             }
+            if cfg.target_noise > 0:
+                for a in self.learning:
+                    noise = torch.randn(out[a].shape, generator=self.torch_gen) * cfg.target_noise
+                    noise = noise.clamp(-cfg.target_noise_clip, cfg.target_noise_clip)
+                    out[a] = (out[a] + noise).clamp(-1.0, 1.0)
+            return out
 
     def reward_for(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
         """The reward agent's critic regresses on (the stored scalar here)."""
@@ -289,21 +325,26 @@ class MADDPG:
         reward: torch.Tensor,
         next_actions: Mapping[str, torch.Tensor] | None = None,
     ) -> torch.Tensor:
-        """y = r + gamma * (1 - terminated) * Q'_i(x', a'), without gradient."""
+        """y = r + gamma * (1 - terminated) * Q'_i(x', a'), without gradient (with twin
+        critics, the smaller of the two target critics' values)."""
         if next_actions is None:
             next_actions = self.target_policy_actions(batch.next_obs)
         with torch.no_grad():
-            q_next = self.target_critics[agent](
-                self.critic_inputs(batch, nxt=True), self.joint_action(next_actions)
-            )
+            x_next = self.critic_inputs(batch, nxt=True)
+            joint = self.joint_action(next_actions)
+            q_next = self.target_critics[agent](x_next, joint)
+            if agent in self.target_critics2:
+                q_next = torch.minimum(q_next, self.target_critics2[agent](x_next, joint))
             return reward + self.config.gamma * (1.0 - batch.terminated[agent]) * q_next
 
     def critic_loss(self, batch: MultiAgentBatch, agent: str, target: torch.Tensor) -> torch.Tensor:
-        """Mean squared TD error of Q_i(x, a) against ``target``."""
-        q = self.critics[agent](
-            self.critic_inputs(batch, nxt=False), self.joint_action(batch.actions)
-        )
-        return F.mse_loss(q, target)
+        """Mean squared TD error of Q_i(x, a) against ``target`` (summed over twins)."""
+        x = self.critic_inputs(batch, nxt=False)
+        joint = self.joint_action(batch.actions)
+        loss = F.mse_loss(self.critics[agent](x, joint), target)
+        if agent in self.critics2:
+            loss = loss + F.mse_loss(self.critics2[agent](x, joint), target)
+        return loss
 
     def actor_loss(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
         """-Q_i(x, a_1..mu_i(o_i)..a_N): the other agents' actions come from the batch."""
@@ -333,18 +374,27 @@ class MADDPG:
         agent: str,
         next_actions: Mapping[str, torch.Tensor] | None = None,
     ) -> dict[str, float]:
-        """One critic step then one actor step for ``agent`` on ``batch``."""
+        """One critic step, then (every ``policy_delay`` updates) one actor step, for ``agent``."""
         target = self.critic_target(batch, agent, self.reward_for(batch, agent), next_actions)
         c_loss = self.critic_loss(batch, agent, target)
-        self._step(self.critic_opts[agent], c_loss, self._params[f"critic/{agent}"])
-        a_loss = self.actor_loss(batch, agent)
-        self._step(self.actor_opts[agent], a_loss, self._params[f"actor/{agent}"])
-        return {f"losses/critic/{agent}": c_loss.item(), f"losses/actor/{agent}": a_loss.item()}
+        self._step(self.critic_opts[agent], c_loss, self._critic_params[agent])
+        metrics = {f"losses/critic/{agent}": c_loss.item()}
+        if self._policy_turn():
+            a_loss = self.actor_loss(batch, agent)
+            self._step(self.actor_opts[agent], a_loss, self._params[f"actor/{agent}"])
+            metrics[f"losses/actor/{agent}"] = a_loss.item()
+        return metrics
+
+    def _policy_turn(self) -> bool:
+        """Whether this update also steps the actors and the targets (TD3's delay)."""
+        return self.updates % self.config.policy_delay == 0
 
     def soft_update_targets(self) -> None:
-        """Polyak-average every learning agent's target actor and critic."""
+        """Polyak-average every learning agent's target actor and critic(s)."""
         for a in self.learning:
-            for part in ("actor", "critic"):
+            for part in ("actor", "critic", "critic2"):
+                if f"{part}/{a}" not in self._params:
+                    continue
                 soft_update_params(
                     self._params[f"target_{part}/{a}"], self._params[f"{part}/{a}"], self.config.tau
                 )
@@ -356,7 +406,8 @@ class MADDPG:
         metrics: dict[str, float] = {}
         for a in self.learning:
             metrics.update(self.update_agent(batch, a, next_actions))
-        self.soft_update_targets()
+        if self._policy_turn():
+            self.soft_update_targets()
         self.updates += 1
         return metrics
 
@@ -431,6 +482,10 @@ class MADDPG:
         mods.update({f"target_actor/{a}": m for a, m in self.target_actors.items()})
         mods.update({f"critic/{a}": m for a, m in self.critics.items()})
         mods.update({f"target_critic/{a}": m for a, m in self.target_critics.items()})
+        mods.update({f"critic2/{a}": m for a, m in getattr(self, "critics2", {}).items()})
+        mods.update(
+            {f"target_critic2/{a}": m for a, m in getattr(self, "target_critics2", {}).items()}
+        )
         return mods
 
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 
 from robust_marl.evaluation import parallel_episodes
 from robust_marl.maddpg import MADDPG, MADDPGConfig
@@ -27,11 +28,18 @@ def optimal_fraction(learner: MADDPG, episodes: int = 50) -> float:
     return got / best
 
 
-@pytest.mark.parametrize("critic_input", ["obs", "state"])
-def test_maddpg_reaches_95_percent_of_optimum(critic_input: str) -> None:
+TD3 = {"twin_critics": True, "target_noise": 0.1, "target_noise_clip": 0.3, "policy_delay": 2}
+
+
+@pytest.mark.parametrize(
+    ("critic_input", "extra"),
+    [("obs", {}), ("state", {}), ("obs", TD3)],
+    ids=["obs", "state", "obs-td3"],
+)
+def test_maddpg_reaches_95_percent_of_optimum(critic_input: str, extra: dict) -> None:
     cfg = MADDPGConfig(
         batch_size=128, learning_starts=500, buffer_size=20_000, gamma=0.9, tau=0.02,
-        actor_lr=3e-3, critic_lr=3e-3, critic_input=critic_input, seed=1,
+        actor_lr=3e-3, critic_lr=3e-3, critic_input=critic_input, seed=1, **extra,
     )  # fmt: skip
     env = MeetAtTargetEnv()
     learner = MADDPG.from_env(env, cfg)
@@ -50,18 +58,19 @@ def small_cfg(seed: int = 0, **kw: object) -> MADDPGConfig:
     return MADDPGConfig(**base)
 
 
-def test_same_seed_same_params_and_resume_is_exact(tmp_path: Path) -> None:
+@pytest.mark.parametrize("extra", [{}, TD3], ids=["maddpg", "td3"])
+def test_same_seed_same_params_and_resume_is_exact(tmp_path: Path, extra: dict) -> None:
     ckpt = tmp_path / "run.pt"
     env = MeetAtTargetEnv()
-    a = MADDPG.from_env(env, small_cfg())
+    a = MADDPG.from_env(env, small_cfg(**extra))
     cb = CheckpointCallback(ckpt, every=1_000, at_end=False)
     train(a, env, 1_000, callbacks=[cb])  # 100 whole episodes: a boundary
     train(a, env, 2_000)
-    b = MADDPG.from_env(MeetAtTargetEnv(), small_cfg())
+    b = MADDPG.from_env(MeetAtTargetEnv(), small_cfg(**extra))
     train(b, b_env := MeetAtTargetEnv(), 2_000)
     assert b_env is not env
     assert same_params(module_params(a._modules()), module_params(b._modules()))
-    init = MADDPG.from_env(MeetAtTargetEnv(), small_cfg())
+    init = MADDPG.from_env(MeetAtTargetEnv(), small_cfg(**extra))
     assert not same_params(module_params(a._modules()), module_params(init._modules()))
     # Resume from the checkpoint taken at step 1000: continues exactly.
     r = MADDPG.from_checkpoint(ckpt, MeetAtTargetEnv())
@@ -163,3 +172,36 @@ def test_cnn_actors_learn_to_report_the_dot(dict_obs: bool) -> None:
     after = np.mean([e["return"] for e in parallel_episodes(learner, ev, 100, EVAL_SEEDS)])
     # Always answering 0 earns 0.5 on average; reading the image is needed for more.
     assert before < 0.6 and after > 0.85, (before, after)
+
+
+def test_td3_twin_targets_take_the_minimum_and_actors_wait_their_turn() -> None:
+    env = MeetAtTargetEnv()
+    learner = MADDPG.from_env(env, small_cfg(twin_critics=True, policy_delay=3, learning_starts=0))
+    assert set(learner.critics2) == set(learner.learning)
+    train(learner, env, 300)  # fills the buffer, some updates
+    batch = learner.sample_batch()
+    agent = learner.learning[0]
+    nxt = learner.target_policy_actions(batch.next_obs)
+    x_next = learner.critic_inputs(batch, nxt=True)
+    joint = learner.joint_action(nxt)
+    q1 = learner.target_critics[agent](x_next, joint)
+    q2 = learner.target_critics2[agent](x_next, joint)
+    assert not np.allclose(q1.numpy(), q2.numpy())  # two different critics
+    reward = learner.reward_for(batch, agent)
+    want = reward + learner.config.gamma * (1 - batch.terminated[agent]) * torch.minimum(q1, q2)
+    got = learner.critic_target(batch, agent, reward, nxt)
+    np.testing.assert_allclose(got.numpy(), want.numpy(), rtol=1e-6, atol=1e-6)
+    # Actors and targets move only on every third update; critics on every one.
+    while learner.updates % 3 != 1:
+        learner.update()
+    for _ in range(2):  # updates with updates % 3 == 1, 2: critics only
+        before = module_params(learner._modules())
+        learner.update()
+        after = module_params(learner._modules())
+        for key in before:
+            moved = not np.array_equal(before[key], after[key])
+            assert moved == key.startswith(("critic/", "critic2/")), key
+    before = module_params(learner._modules())
+    learner.update()  # updates % 3 == 0: everything
+    after = module_params(learner._modules())
+    assert all(not np.array_equal(before[k], after[k]) for k in before)
