@@ -74,6 +74,11 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     e.add_argument("run", metavar="RUN|CKPT", help="run directory or checkpoint file")
+    e.add_argument(
+        "--best",
+        action="store_true",
+        help="evaluate the run's best evaluated checkpoint (checkpoints/best.pt), not the last",
+    )
     e.add_argument("--episodes", type=int, help="episodes (default: the preset's eval.episodes)")
     e.add_argument("--seed", type=int, help="seed of the first episode (default: eval.seed)")
     e.add_argument(
@@ -199,7 +204,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from racing.presets import PresetError, load_preset
     from racing.runs import find_run, make_eval_env, restore_learner
 
-    cfg_path, ckpt = find_run(args.run)
+    cfg_path, ckpt = find_run(args.run, best=args.best)
     config = load_preset(cfg_path)
     episodes = args.episodes if args.episodes is not None else int(config["eval"]["episodes"])
     if episodes < 1:

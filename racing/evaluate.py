@@ -18,6 +18,7 @@ PettingZoo env (PPO and MADDPG learners both qualify).
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -307,6 +308,19 @@ def eval_scalars(result: EvalResult, agents: Sequence[str] | None = None) -> dic
         if values and key != "episodes":
             out[key] = float(np.mean([v for v in values if v is not None]))
     return out
+
+
+def eval_score(result: EvalResult) -> tuple[float, float, float]:
+    """How good an evaluation is, for keeping the best checkpoint: the weakest car's
+    completion %, then its lap rate, then the fastest mean lap (higher is better)."""
+    summary = result.summary()
+    weakest = min(summary.values(), key=lambda r: r["completion_pct"] or 0.0)
+    lap = weakest["lap_time_s"]
+    return (
+        float(weakest["completion_pct"] or 0.0),
+        float(weakest["laps_completed_pct"] or 0.0),
+        -float(lap) if lap is not None else -math.inf,
+    )
 
 
 def robust_returns(result: EvalResult, weight_sets: Mapping[str, Any]) -> dict[str, dict[str, Any]]:

@@ -5,6 +5,7 @@ A run directory (``runs/<name>`` by default) holds::
     config.toml            the resolved preset (itself a valid preset file)
     metrics.csv            one row per log interval and per evaluation
     checkpoints/last.pt    the latest checkpoint (atomic writes)
+    checkpoints/best.pt    the policy of the best evaluation so far (`race eval RUN --best`)
     learning_curve.png     training return / completion % and evaluation completion %
     run.json               status (finished | interrupted), steps, wall-clock, last evaluation
     tensorboard/           only when TensorBoard is installed
@@ -38,7 +39,7 @@ from tqdm import tqdm
 from racing.envs.factory import make_env
 from racing.envs.multicar_env import MultiCarRaceEnv
 from racing.envs.race_env import RaceEnv
-from racing.evaluate import EvalResult, eval_scalars, run_evaluation
+from racing.evaluate import EvalResult, eval_scalars, eval_score, run_evaluation
 from racing.learners import LEARNERS, LearnerEntry
 from racing.object_features import ObjectFeatures
 from racing.presets import PresetError, dump_toml, load_preset
@@ -244,6 +245,10 @@ class RunPaths:
         return self.root / "checkpoints" / "last.pt"
 
     @property
+    def best_checkpoint(self) -> Path:
+        return self.root / "checkpoints" / "best.pt"
+
+    @property
     def curve(self) -> Path:
         return self.root / "learning_curve.png"
 
@@ -259,16 +264,19 @@ class RunPaths:
         return self.config.exists() or self.checkpoint.exists()
 
 
-def find_run(path: str | Path) -> tuple[Path, Path]:
-    """(config.toml, checkpoint) for a run directory or a checkpoint file."""
+def find_run(path: str | Path, best: bool = False) -> tuple[Path, Path]:
+    """(config.toml, checkpoint) for a run directory (its last checkpoint, or with
+    ``best`` the best evaluated one) or a checkpoint file."""
     p = Path(path)
     if p.is_dir():
         run = RunPaths(p)
         if not run.config.is_file():
             raise PresetError(f"{p}: not a run directory (no config.toml)")
-        if not run.checkpoint.is_file():
-            raise PresetError(f"{p}: the run has no checkpoint yet ({run.checkpoint})")
-        return run.config, run.checkpoint
+        ckpt = run.best_checkpoint if best else run.checkpoint
+        if not ckpt.is_file():
+            what = "no evaluated checkpoint" if best else "no checkpoint yet"
+            raise PresetError(f"{p}: the run has {what} ({ckpt})")
+        return run.config, ckpt
     if p.is_file():
         for d in (p.parent, p.parent.parent):
             if (d / "config.toml").is_file():
@@ -417,8 +425,13 @@ class PeriodicEval(Callback):
         log: CsvLog,
         stopper: GracefulStop,
         tb: Any = None,
+        best_path: Path | None = None,
     ) -> None:
         self.evaluate = evaluate
+        self.best_path = best_path
+        self.best: dict[str, float] = {}
+        self.best_step = -1
+        self._best_score: tuple[float, ...] | None = None
         self.every = every
         self.log = log
         self.stopper = stopper
@@ -427,9 +440,16 @@ class PeriodicEval(Callback):
         self.last_step = -1
 
     def run(self, ctx: TrainContext) -> None:
-        scalars = eval_scalars(self.evaluate(ctx.learner))
+        result = self.evaluate(ctx.learner)
+        scalars = eval_scalars(result)
         self.last = scalars
         self.last_step = ctx.step
+        score = eval_score(result)
+        if self._best_score is None or score > self._best_score:
+            # Off-policy learners can fall apart after learning to lap; keep the best.
+            self._best_score, self.best, self.best_step = score, scalars, ctx.step
+            if self.best_path is not None:
+                ctx.learner.save(self.best_path, include_buffer=False)
         row = {"global_step": float(ctx.step), "time": ctx.elapsed}
         row.update({f"eval/{k}": v for k, v in scalars.items()})
         self.log.write(row)
@@ -607,7 +627,9 @@ def train_run(
         callbacks: list[Callback] = [
             stopper,
             RunLogger(int(config["train"]["log_every"]), log, episodes, tb, progress),
-            PeriodicEval(evaluate, int(config["train"]["eval_every"]), log, stopper, tb),
+            PeriodicEval(
+                evaluate, int(config["train"]["eval_every"]), log, stopper, tb, run.best_checkpoint
+            ),
             CheckpointCallback(run.checkpoint, int(config["train"]["checkpoint_every"])),
         ]
         ev = callbacks[2]
@@ -629,6 +651,9 @@ def train_run(
             "seconds_this_session": round(seconds, 2),
             "last_eval": ev.last,
             "last_eval_step": ev.last_step,
+            "best_eval": ev.best,
+            "best_eval_step": ev.best_step,
+            "best_checkpoint": str(run.best_checkpoint) if ev.best_step >= 0 else None,
             "checkpoint": str(run.checkpoint),
             "signal": signal.Signals(stopper.signum).name if stopped and stopper.signum else None,
         }

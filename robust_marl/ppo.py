@@ -393,8 +393,11 @@ class PPO:
             "updates": self.updates,
         }
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Atomic checkpoint. A resumed run restarts the envs (fresh episodes)."""
+    def save(self, path: str | os.PathLike[str], include_buffer: bool = True) -> Path:
+        """Atomic checkpoint. A resumed run restarts the envs (fresh episodes).
+
+        PPO keeps no replay: ``include_buffer`` is accepted so that every learner
+        saves alike."""
         return save_checkpoint(
             path,
             {

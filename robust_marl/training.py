@@ -51,8 +51,8 @@ class Learner(Protocol):
     def advance(self, env: Any) -> StepReport:
         """Collect env steps, update, report."""
 
-    def save(self, path: str | os.PathLike[str]) -> Path:
-        """Write a checkpoint."""
+    def save(self, path: str | os.PathLike[str], include_buffer: bool = True) -> Path:
+        """Write a checkpoint (``include_buffer=False``: without any replay memory)."""
 
 
 @dataclass

@@ -95,6 +95,14 @@ def test_train_runs_end_to_end_for_every_preset(preset: str, tmp_path: Path) -> 
     assert any(r["eval/completion_pct"] for r in rows)
     assert load_checkpoint(out / "checkpoints" / "last.pt")["state"]["global_step"] == total
     assert cv2.imread(str(out / "learning_curve.png")) is not None
+    # The best evaluation's policy is kept beside the last checkpoint, without replay.
+    best = load_checkpoint(out / "checkpoints" / "best.pt")
+    assert best["state"]["global_step"] == status["best_eval_step"] >= 0
+    assert best["state"].get("buffer") is None
+    evals = [float(r["eval/completion_pct"]) for r in rows if r["eval/completion_pct"]]
+    if preset in ("demo", "stage1_object_avoidance"):  # one car: the best is the highest
+        assert status["best_eval"]["completion_pct"] == pytest.approx(max(evals))
+        assert main(["eval", str(out), "--best", "--episodes", "1"]) == 0
     if preset == "stage3_multicar_robust":
         # Robust runs also report returns under the set: nominal equals the env's return.
         assert main(["eval", str(out), "--episodes", "1"]) == 0
