@@ -331,3 +331,19 @@ def test_the_console_script_exits_2_on_a_bad_preset(tmp_path: Path) -> None:
     # PyBullet prints its build banner on import (racing/__init__ imports it); the rest is ours.
     lines = [x for x in proc.stderr.strip().splitlines() if not x.startswith("pybullet build time")]
     assert lines == [f"race: error: {bad}: unknown key 'env.trak'; did you mean 'env.track'?"]
+
+
+def test_a_closed_pipe_ends_a_listing_quietly() -> None:
+    """`race tracks | head -1`: no traceback when the reader stops early."""
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "racing.cli", "tracks"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )
+    assert proc.stdout is not None and proc.stderr is not None
+    proc.stdout.readline()
+    proc.stdout.close()  # the reader goes away after one line
+    err = proc.stderr.read().decode()
+    proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipeError" not in err
