@@ -360,13 +360,22 @@ class World:
         self._cmd[index] = cmd
         return cmd
 
-    def step(self) -> None:
-        """Advance one control period (1/control_hz s) in physics sub-steps."""
+    def _drive(self, steer: float, speed: float, target: tuple[float, float]) -> tuple[float, ...]:
+        """One sub-step of the drivetrain: (steer, speed, yaw rate) after it.
+
+        The steering servo and the speed follow the command at their rate limits;
+        the yaw rate is the kinematic bicycle's.
+        """
         spec = self.config.car
         dt = self.config.physics_dt
-        max_dv = spec.max_accel * dt
         max_dsteer = spec.steering_rate_deg * dt
-        inv_wheelbase = 1.0 / spec.wheelbase
+        max_dv = spec.max_accel * dt
+        steer += min(max(target[0] - steer, -max_dsteer), max_dsteer)
+        speed += min(max(target[1] - speed, -max_dv), max_dv)
+        return steer, speed, speed * math.tan(math.radians(steer)) / spec.wheelbase
+
+    def step(self) -> None:
+        """Advance one control period (1/control_hz s) in physics sub-steps."""
         cid = self._cid
         # The raw module functions with an explicit client id: BulletClient's attribute
         # wrapper costs more than the physics step itself at these sizes.
@@ -382,14 +391,11 @@ class World:
         yaws = [s.yaw for s in self._states]
         for _ in range(self.config.physics_substeps):
             for i in moving:
-                target_steer, target_speed = self._cmd[i]
-                steer = self._car_steer[i]
-                steer += min(max(target_steer - steer, -max_dsteer), max_dsteer)
-                speed = self._car_speed[i]
-                speed += min(max(target_speed - speed, -max_dv), max_dv)
+                steer, speed, yaw_rate = self._drive(
+                    self._car_steer[i], self._car_speed[i], self._cmd[i]
+                )
                 self._car_steer[i] = steer
                 self._car_speed[i] = speed
-                yaw_rate = speed * math.tan(math.radians(steer)) * inv_wheelbase
                 yaw = yaws[i]
                 reset_velocity(
                     self.car_ids[i],
@@ -459,25 +465,18 @@ class World:
         """:meth:`step` for cars out of everyone's reach: the bicycle model and the
         integration PyBullet would do (position += velocity dt, yaw += yaw rate dt, no
         forces act) in Python, then one pose update per car in PyBullet."""
-        spec = self.config.car
         dt = self.config.physics_dt
-        max_dv = spec.max_accel * dt
-        max_dsteer = spec.steering_rate_deg * dt
-        inv_wheelbase = 1.0 / spec.wheelbase
         cid = self._cid
-        z = spec.height / 2
+        z = self.config.car.height / 2
         reset_pose = pybullet.resetBasePositionAndOrientation
         reset_velocity = pybullet.resetBaseVelocity
         for i in moving:
             st = self._states[i]
             x, y, yaw = st.x, st.y, st.yaw
             steer, speed = self._car_steer[i], self._car_speed[i]
-            target_steer, target_speed = self._cmd[i]
             vx = vy = yaw_rate = 0.0
             for _ in range(self.config.physics_substeps):
-                steer += min(max(target_steer - steer, -max_dsteer), max_dsteer)
-                speed += min(max(target_speed - speed, -max_dv), max_dv)
-                yaw_rate = speed * math.tan(math.radians(steer)) * inv_wheelbase
+                steer, speed, yaw_rate = self._drive(steer, speed, self._cmd[i])
                 vx, vy = speed * math.cos(yaw), speed * math.sin(yaw)
                 x += vx * dt
                 y += vy * dt
