@@ -85,6 +85,10 @@ DEFAULTS: dict[str, Any] = {
         "eval_every": 20_000,
         "checkpoint_every": 10_000,
         "eval_episodes": 2,
+        # Training-time evaluations start at the line, as `race eval` does; from a fixed
+        # start a deterministic policy drives the same episode every time, so with
+        # eval_random_start = true the episodes start at seeded random poses instead.
+        "eval_random_start": False,
     },
     "eval": {"episodes": 3, "seed": 10_000, "max_steps": 2000, "random_start": False},
 }
@@ -119,6 +123,7 @@ TRAIN_SCHEMA = Table(
         "eval_every": Scalar(int),
         "checkpoint_every": Scalar(int),
         "eval_episodes": Scalar(int),
+        "eval_random_start": Scalar(bool),
     }
 )
 EVAL_SCHEMA = Table(

@@ -169,9 +169,16 @@ def make_train_env(config: Mapping[str, Any], sink: list[dict[str, float]]) -> A
 
 
 def make_eval_env(
-    config: Mapping[str, Any], video: bool = False, bots: list[Any] | None = None
+    config: Mapping[str, Any],
+    video: bool = False,
+    bots: list[Any] | None = None,
+    training: bool = False,
 ) -> Any:
+    """The evaluation env of ``config``; ``training``: the one of the periodic
+    evaluations during training (``train.eval_random_start``)."""
     stage, opts = env_spec(config, evaluation=True, video=video, bots=bots)
+    if training:
+        opts["random_start"] = bool(config["train"].get("eval_random_start", False))
     with quiet_native_output():
         env = make_env(stage, **opts)
     return env if isinstance(env, MultiCarRaceEnv) else with_object_features(config, env)
@@ -603,7 +610,7 @@ def train_run(
     run.config.write_text(dump_toml(config))
     episodes: list[dict[str, float]] = []
     env = make_train_env(config, episodes)
-    eval_env = make_eval_env(config)
+    eval_env = make_eval_env(config, training=True)
     try:
         learner = build_learner(entry, config, env)
         start = 0

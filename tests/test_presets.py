@@ -192,3 +192,23 @@ def test_bad_names_files_and_overrides(
     assert main(args) == 2
     err_lines = capsys.readouterr().err.strip().splitlines()
     assert len(err_lines) == 1 and message in err_lines[0]
+
+
+def test_training_evaluations_can_start_at_random_poses() -> None:
+    """`race eval` starts at the line; train.eval_random_start varies the training
+    evaluations' starts (seeded), so that several episodes are several samples."""
+    from racing.runs import make_eval_env
+
+    config = load_preset("stage3_multicar_maddpg")
+    assert config["train"]["eval_random_start"] and not config["eval"]["random_start"]
+    starts = {}
+    for training in (False, True):
+        env = make_eval_env(config, training=training)
+        poses = []
+        for seed in (1, 2):
+            env.reset(seed=seed)
+            poses.append(env.core.world.car_state(0).x)
+        env.close()
+        starts[training] = poses
+    assert starts[False][0] == starts[False][1]
+    assert starts[True][0] != starts[True][1]
