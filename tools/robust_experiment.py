@@ -89,9 +89,12 @@ def build_learner(method: str, env: Any, seed: int, args: argparse.Namespace) ->
     common["seed"] = seed
     common["batch_size"] = args.batch_size
     if method == "maddpg":
-        # Same learning rates as the robust run: the only difference is the reward model.
+        # Every MADDPG setting of the robust run (rates, TD3's fixes, sizes): the only
+        # difference is the reward model.
         robust_opts = args.presets["robust"]["learner"]
-        common.update({k: robust_opts[k] for k in ("actor_lr", "critic_lr") if k in robust_opts})
+        common.update({k: v for k, v in robust_opts.items() if k in maddpg_fields})
+        common["seed"] = seed
+        common["batch_size"] = args.batch_size
         return MADDPG.from_env(env, MADDPGConfig(**common))
     extra = {k: v for k, v in opts.items() if k not in maddpg_fields}
     cfg = RobustMADDPGConfig(

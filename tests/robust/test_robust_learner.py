@@ -226,3 +226,22 @@ def test_per_agent_sets_and_frozen_agents() -> None:
     # The box nature's point stays in its box around the nominal weights.
     w = learner.nature_point("agent_0", [env.state()])
     assert np.all(np.abs(w - np.array([0.9, 0.1])) <= 0.2 + 1e-12)
+
+
+def test_singleton_set_with_td3_fixes_reduces_to_matd3_exactly() -> None:
+    """TD3's options act the same inside the robust learner (twin critics, smoothing)."""
+    td3 = dict(REDUCTION_CFG, twin_critics=True, target_noise=0.2, policy_delay=2)
+    plain = MADDPG.from_env(env := TwoWeightingGame(offset_range=0.5), MADDPGConfig(**td3))
+    train(plain, env, REDUCTION_STEPS)
+    rob = RobustMADDPG.from_env(
+        env := TwoWeightingGame(offset_range=0.5),
+        RobustMADDPGConfig(
+            **td3, term_names=TERM_NAMES, nominal_weights=NOMINAL,
+            uncertainty={"kind": "nominal"}, nature_hidden=(8,),
+        ),
+    )  # fmt: skip
+    train(rob, env, REDUCTION_STEPS)
+    p, r = all_params(plain), all_params(rob)
+    assert any(k.startswith("critic2/") for k in p)
+    for k, v in p.items():
+        assert torch.equal(v, r[k]), k
