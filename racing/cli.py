@@ -63,7 +63,10 @@ def _parser() -> argparse.ArgumentParser:
     t.add_argument("--overwrite", action="store_true", help="replace an existing run in --out")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.add_argument(
-        "--threads", type=int, default=1, help="torch CPU threads (default 1: small nets, 2 cores)"
+        "--threads",
+        type=int,
+        default=1,
+        help="torch and OpenCV threads (default 1: small nets, 2 cores)",
     )
 
     e = sub.add_parser(
@@ -91,7 +94,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--video", type=Path, metavar="OUT.mp4", help="write the first episode as MP4")
     e.add_argument("--json", type=Path, help="where to write the JSON (default RUN/eval/eval.json)")
-    e.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    e.add_argument("--threads", type=int, default=1, help="torch and OpenCV threads (default 1)")
 
     sub.add_parser("presets", help="list the shipped presets")
     tr = sub.add_parser("tracks", help="list the shipped tracks")
@@ -329,9 +332,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "threads", None) is not None:
         if args.threads < 1:
             parser.error(f"--threads must be >= 1, got {args.threads}")
+        import cv2
         import torch
 
+        # The process is ours: torch and OpenCV (the camera's warps) share the cores.
         torch.set_num_threads(args.threads)
+        cv2.setNumThreads(args.threads)
     try:
         return COMMANDS[args.command](args)
     except ValueError as exc:  # PresetError, bad checkpoints, bad tracks, ...: one line
