@@ -114,6 +114,7 @@ class MultiAgentReplayBuffer:
         self._valid = np.zeros(capacity, dtype=bool)
         self._cursor = 0
         self._open: int | None = None  # slot holding the current (not yet acted on) obs
+        self._high = 0  # slots [0, _high) have been written (the ring fills from 0)
 
     # ---------------------------------------------------------------- writing
     def _write_obs(self, obs: Mapping[str, Any], state: np.ndarray | None) -> int:
@@ -126,6 +127,7 @@ class MultiAgentReplayBuffer:
                 raise ValueError("this buffer stores state(): pass state and next_state")
             self._state[slot] = state
         self._cursor = (slot + 1) % self.capacity
+        self._high = max(self._high, slot + 1)
         return slot
 
     def add(
@@ -221,11 +223,16 @@ class MultiAgentReplayBuffer:
 
     # ------------------------------------------------------------ checkpoint
     def state_dict(self) -> dict[str, Any]:
-        """Contents as tensors and ints (safe for ``torch.load(weights_only=True)``)."""
+        """Contents as tensors and ints (safe for ``torch.load(weights_only=True)``).
+
+        Only the slots written so far are saved: early in a run a checkpoint holds
+        what was collected, not the whole allocated capacity."""
+        high = self._high
         return {
-            "arrays": {k: torch.from_numpy(v.copy()) for k, v in self._all_arrays().items()},
+            "arrays": {k: torch.from_numpy(v[:high].copy()) for k, v in self._all_arrays().items()},
             "cursor": self._cursor,
             "open": -1 if self._open is None else self._open,
+            "written": high,
         }
 
     def load_state_dict(self, sd: Mapping[str, Any]) -> None:
@@ -234,13 +241,21 @@ class MultiAgentReplayBuffer:
         saved = sd["arrays"]
         if set(saved) != set(arrays):
             raise ValueError("replay buffer checkpoint has different fields than this buffer")
+        # Checkpoints hold the written prefix (older ones the whole capacity).
+        high = int(sd.get("written", self.capacity))
+        if not 0 <= high <= self.capacity:
+            raise ValueError(
+                f"replay buffer checkpoint holds {high} slots; this buffer has {self.capacity}"
+            )
         for k, arr in arrays.items():
             src = saved[k].numpy()
-            if src.shape != arr.shape or src.dtype != arr.dtype:
+            if src.shape != (high, *arr.shape[1:]) or src.dtype != arr.dtype:
                 raise ValueError(
                     f"replay buffer field {k!r}: checkpoint has {src.shape} {src.dtype}, "
                     f"buffer has {arr.shape} {arr.dtype}"
                 )
-            arr[...] = src
+            arr[:high] = src
+            arr[high:] = 0
+        self._high = high
         self._cursor = int(sd["cursor"])
         self._open = None if int(sd["open"]) < 0 else int(sd["open"])

@@ -157,3 +157,30 @@ def test_state_dict_round_trip() -> None:
     r1, r2 = np.random.default_rng(1), np.random.default_rng(1)
     x, y = a.sample(16, r1), b.sample(16, r2)
     assert torch.equal(x.obs["a"], y.obs["a"]) and torch.equal(x.actions["b"], y.actions["b"])
+
+
+def test_a_partly_filled_buffer_saves_only_what_it_holds() -> None:
+    def mk() -> MultiAgentReplayBuffer:
+        return MultiAgentReplayBuffer(
+            AGENTS, dict.fromkeys(AGENTS, IMG), dict.fromkeys(AGENTS, 2), 1_000
+        )
+
+    a, b = mk(), mk()
+    _fill(a, 30, seed=5)
+    sd = a.state_dict()
+    written = sd["written"]
+    assert 30 <= written < 40  # transitions plus the slots of episode ends
+    assert all(t.shape[0] == written for t in sd["arrays"].values())
+    _fill(b, 900, seed=6)  # b held other data: loading replaces all of it
+    b.load_state_dict(sd)
+    r1, r2 = np.random.default_rng(2), np.random.default_rng(2)
+    x, y = a.sample(64, r1), b.sample(64, r2)
+    assert torch.equal(x.obs["a"], y.obs["a"]) and torch.equal(x.rewards["b"], y.rewards["b"])
+    assert b.state_dict()["written"] == written
+    # A checkpoint of the whole capacity (as older ones are) loads too.
+    full = {**sd, "arrays": {k: torch.from_numpy(v.copy()) for k, v in a._all_arrays().items()}}
+    del full["written"]
+    c = mk()
+    c.load_state_dict(full)
+    z = c.sample(64, np.random.default_rng(2))
+    assert torch.equal(x.obs["a"], z.obs["a"])
