@@ -84,7 +84,8 @@ def digest(obj: Any) -> str:
         if isinstance(x, torch.Tensor):
             t = x.detach().cpu().contiguous()
             h.update(f"T{t.dtype}{tuple(t.shape)}".encode())
-            h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+            if t.numel():  # an empty tensor has no bytes (and may not be viewable)
+                h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
         elif isinstance(x, dict):
             h.update(b"D")
             for k in sorted(x, key=repr):

@@ -1,11 +1,14 @@
 """Replay buffer: frame-once layout, episode ends, wrap-around, sampling, accounting."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
 
 from robust_marl.buffers import MultiAgentBatch, MultiAgentReplayBuffer
+from robust_marl.checkpoint import load_checkpoint, save_checkpoint
 
 AGENTS = ["a", "b"]
 IMG = spaces.Box(0, 255, (4, 4, 1), np.uint8)
@@ -184,3 +187,14 @@ def test_a_partly_filled_buffer_saves_only_what_it_holds() -> None:
     c.load_state_dict(full)
     z = c.sample(64, np.random.default_rng(2))
     assert torch.equal(x.obs["a"], z.obs["a"])
+
+
+def test_an_empty_buffer_checkpoints(tmp_path: Path) -> None:
+    """A learner saved before its first transition: zero-length arrays (1-d ones too)."""
+    buf = MultiAgentReplayBuffer(AGENTS, dict.fromkeys(AGENTS, IMG), dict.fromkeys(AGENTS, 2), 50)
+    sd = buf.state_dict()
+    assert sd["written"] == 0 and sd["arrays"]["rew/a"].shape == (0,)
+    path = save_checkpoint(tmp_path / "empty.pt", {"kind": "test", "buffer": sd})
+    other = MultiAgentReplayBuffer(AGENTS, dict.fromkeys(AGENTS, IMG), dict.fromkeys(AGENTS, 2), 50)
+    other.load_state_dict(load_checkpoint(path, "test")["buffer"])
+    assert other.state_dict()["written"] == 0
