@@ -113,6 +113,7 @@ ENV_SCHEMA = Table(
         "bots": ListOf(dataclass_table(LaneBotConfig)),
         "num_cars": Scalar(int),
         "grid_spacing": Scalar(float),
+        "start_slots": ListOf(Scalar(int)),
         "object_features": Scalar(int),
     }
 )
@@ -317,8 +318,9 @@ def check_config(config: dict[str, Any], path: Path) -> None:
     env["reward"] = _resolve_reward(env["reward"], path.parent, src)
     if "num_cars" in env and stage != "multicar":
         raise PresetError(f"{src}: env.num_cars is only for stage 'multicar' (stage is {stage!r})")
-    if "grid_spacing" in env and stage not in ("multicar", "fixed_opponent"):
-        raise PresetError(f"{src}: env.grid_spacing is only for races (stage is {stage!r})")
+    for key in ("grid_spacing", "start_slots"):
+        if key in env and stage not in ("multicar", "fixed_opponent"):
+            raise PresetError(f"{src}: env.{key} is only for races (stage is {stage!r})")
     if stage == "time_trial" and (env.get("obstacles") or env.get("bots")):
         raise PresetError(
             f"{src}: stage 'time_trial' has no env.obstacles or env.bots; "

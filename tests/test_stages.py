@@ -420,3 +420,24 @@ def test_weighted_terms_reproduce_the_reward_exactly() -> None:
             assert r == sum(spec.weights.get(k, 0.0) * v for k, v in terms.items())
             assert set(RACE_KEYS) <= set(infos[a]["params"])
     env.close()
+
+
+def test_start_slots_put_a_learner_behind_the_bots() -> None:
+    bots = [{"speed": 1.0, "lane_changes": False}, {"speed": 1.2, "lane_changes": False}]
+    ahead = MultiCarRaceEnv("oval", num_cars=1, observation="state", bots=bots, grid_spacing=1.0)
+    behind = MultiCarRaceEnv(
+        "oval", num_cars=1, observation="state", bots=bots, grid_spacing=1.0, start_slots=[2, 0, 1]
+    )
+    _, info_front = ahead.reset(seed=0)
+    _, info_back = behind.reset(seed=0)
+    assert info_front["car_0"]["position"] == 1 and info_back["car_0"]["position"] == 3
+    # The learner took the bots' last grid slot; the bots moved up one slot each.
+    core_a, core_b = ahead.core, behind.core
+    assert core_a is not None and core_b is not None
+    slot = [core_a.world.car_state(i) for i in range(3)]
+    assert (core_b.world.car_state(0).x, core_b.world.car_state(0).y) == (slot[2].x, slot[2].y)
+    assert (core_b.world.car_state(1).x, core_b.world.car_state(1).y) == (slot[0].x, slot[0].y)
+    with pytest.raises(ValueError, match="permutation"):
+        MultiCarRaceEnv("oval", num_cars=1, observation="state", bots=bots, start_slots=[0, 0, 1])
+    ahead.close()
+    behind.close()

@@ -68,6 +68,8 @@ class CoreConfig:
     max_steps: int = 1000
     random_start: bool = True
     grid_spacing: float = 0.6
+    # Grid slot of each car (0 = the front), a permutation; None: car i in slot i.
+    start_slots: tuple[int, ...] | None = None
     obstacles: ObstacleConfig | None = None
 
     def __post_init__(self) -> None:
@@ -77,6 +79,11 @@ class CoreConfig:
             raise ValueError(f"laps must be >= 1, got {self.laps}")
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.start_slots is not None and sorted(self.start_slots) != list(range(self.num_cars)):
+            raise ValueError(
+                f"start_slots must order all {self.num_cars} cars (a permutation of "
+                f"0..{self.num_cars - 1}), got {list(self.start_slots)}"
+            )
 
 
 class RaceCore:
@@ -138,6 +145,8 @@ class RaceCore:
             poses = self.track.sample_start_poses(
                 rng, n, randomize=self.config.random_start, spacing=self.config.grid_spacing
             )
+            if self.config.start_slots is not None:
+                poses = poses[list(self.config.start_slots)]
         poses = np.asarray(poses, dtype=np.float64).reshape(n, 3)
         if not self.track.closed:
             poses = self._clear_of_open_ends(poses)

@@ -62,7 +62,8 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
     ## Start, episode end
 
     A starting grid at waypoint 0 (``random_start=False``, default): car 0 in
-    front, each next car ``grid_spacing`` metres behind, alternating lanes; or
+    front, each next car ``grid_spacing`` metres behind, alternating lanes
+    (``start_slots``: the grid slot of each car, learners then bots, 0 = front); or
     random spaced positions. An agent is terminated by its own lap complete,
     off-track, crash, reversed or immobilised; its car is then taken off the
     track. All remaining agents are truncated at ``max_steps``. ``info`` holds
@@ -87,6 +88,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
         laps: int = 1,
         random_start: bool = False,
         grid_spacing: float = 0.6,
+        start_slots: Sequence[int] | None = None,
         control_hz: float = 15.0,
         physics_substeps: int = 4,
         obstacles: ObstacleConfig | dict[str, Any] | int | None = None,
@@ -130,6 +132,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
             max_steps=max_steps,
             random_start=random_start,
             grid_spacing=grid_spacing,
+            start_slots=None if start_slots is None else tuple(int(k) for k in start_slots),
             obstacles=obstacle_config_from(obstacles),
         )
         bot_map = {num_cars + k: b for k, b in enumerate(bot_list)}
