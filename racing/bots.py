@@ -5,7 +5,9 @@ a ``reset(rng)`` called at every episode start with the env's own RNG, so bot
 behaviour is part of the env's seeded randomness.
 
 - :class:`LaneBot`: follows the inner or outer lane at a set speed and changes
-  lanes every few seconds (interval drawn from the RNG), like DeepRacer's bots.
+  lanes every few seconds (interval drawn from the RNG), like DeepRacer's bots;
+  it slows to a car ahead in its lane and does not change into a lane beside a
+  car (``keep_distance``), so bots of different speeds do not ram each other.
 - :class:`PolicyBot`: any frozen policy, a callable from the car's own
   observation (state vector or camera image) to an env action, so a trained
   checkpoint can be the opponent.
@@ -38,12 +40,18 @@ class LaneBotConfig:
     lane_changes: bool = True
     change_interval: tuple[float, float] = (3.0, 6.0)
     lookahead: float = 0.6
+    # Metres (centre to centre, along the track) below which the bot slows to the
+    # car ahead in its lane, and within which it does not change into a lane that
+    # holds a car; 0 turns both off (the bot then drives into whatever is there).
+    keep_distance: float = 0.8
 
     def __post_init__(self) -> None:
         if not 0.1 <= self.speed <= 4.0:
             raise ValueError(f"bot speed must be within DeepRacer's [0.1, 4] m/s, got {self.speed}")
         if self.lane not in ("inner", "outer", "random"):
             raise ValueError(f"bot lane must be 'inner', 'outer' or 'random', got {self.lane!r}")
+        if self.keep_distance < 0:
+            raise ValueError(f"bot keep_distance must be >= 0, got {self.keep_distance}")
         lo, hi = self.change_interval
         if not 0 < lo <= hi:
             raise ValueError(
@@ -77,22 +85,66 @@ class LaneBot:
     def __call__(self, core: RaceCore, index: int) -> tuple[float, float]:
         if self._rng is None:
             raise RuntimeError("LaneBot.reset(rng) must be called before driving")
+        cfg = self.config
         steps = core.trackers[index].steps
-        if self.config.lane_changes and steps >= self._next_change:
-            self.lane = "outer" if self.lane == "inner" else "inner"
-            self._next_change = steps + self._draw_interval()
+        if cfg.lane_changes and steps >= self._next_change:
+            other: Literal["inner", "outer"] = "outer" if self.lane == "inner" else "inner"
+            if self._lane_clear(core, index, other):
+                self.lane = other
+                self._next_change = steps + self._draw_interval()
+            else:  # a car beside us in that lane: look again in a second
+                self._next_change = steps + max(1, round(self._hz))
         st = core.world.car_state(index)
         track = core.track
         lane = self.lane
-        return pure_pursuit(
+        steer, speed = pure_pursuit(
             track,
             st.x,
             st.y,
             st.yaw,
-            speed=self.config.speed,
+            speed=cfg.speed,
             lateral=lambda d: float(track.lane_lateral(lane, d)),
-            lookahead=self.config.lookahead,
+            lookahead=cfg.lookahead,
         )
+        return steer, self._following_speed(core, index, speed)
+
+    def _neighbours(self, core: RaceCore, index: int) -> list[tuple[float, float, float]]:
+        """(gap along the track, lateral offset, speed) of the other cars still racing
+        within ``keep_distance`` ahead or behind (gap > 0: ahead)."""
+        reach = self.config.keep_distance
+        if reach <= 0:
+            return []
+        track = core.track
+        me = core.projection(index).projection_distance
+        out = []
+        for j, tr in enumerate(core.trackers):
+            if j == index or not tr.active:
+                continue
+            proj = core.projection(j)
+            gap = proj.projection_distance - me
+            if track.closed:
+                gap = (gap + track.length / 2) % track.length - track.length / 2
+            if abs(gap) < reach:
+                out.append((gap, proj.lateral, core.world.car_state(j).speed))
+        return out
+
+    def _lane_clear(self, core: RaceCore, index: int, lane: Literal["inner", "outer"]) -> bool:
+        """No other car within ``keep_distance`` of us in ``lane``."""
+        me = core.projection(index).projection_distance
+        target = float(core.track.lane_lateral(lane, me))
+        width = core.config.world.car.width
+        return all(abs(lat - target) > 1.5 * width for _, lat, _ in self._neighbours(core, index))
+
+    def _following_speed(self, core: RaceCore, index: int, speed: float) -> float:
+        """The lane speed, or the speed of a car ahead in our lane within reach."""
+        own_lat = core.projection(index).lateral
+        width = core.config.world.car.width
+        car_len = core.config.world.car.length
+        for gap, lat, other_speed in self._neighbours(core, index):
+            if gap > 0 and abs(lat - own_lat) < 1.5 * width:
+                # Close the gap no faster than the car ahead; almost stop when touching.
+                speed = min(speed, other_speed if gap > car_len + 0.1 else 0.1)
+        return speed
 
 
 Policy = Callable[[Any], Any]

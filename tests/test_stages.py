@@ -441,3 +441,28 @@ def test_start_slots_put_a_learner_behind_the_bots() -> None:
         MultiCarRaceEnv("oval", num_cars=1, observation="state", bots=bots, start_slots=[0, 0, 1])
     ahead.close()
     behind.close()
+
+
+@pytest.mark.parametrize("keep", [0.8, 0.0])
+def test_a_faster_bot_follows_a_slower_one_instead_of_ramming_it(keep: float) -> None:
+    """Two bots in one lane, the faster behind: it slows to the car ahead (with
+    keep_distance 0, the old behaviour, it drives into it)."""
+    bots = [
+        {"speed": 0.8, "lane": "inner", "lane_changes": False, "keep_distance": keep},
+        {"speed": 1.6, "lane": "inner", "lane_changes": False, "keep_distance": keep},
+    ]
+    env = RaceEnv("reinvent2018", observation="state", bots=bots, random_start=False)
+    env.reset(seed=0)
+    core = env.core
+    assert core is not None
+    crashed = False
+    for _ in range(100):  # (the learner, at 2.5 m/s, would lap them after ~150 steps)
+        st = core.world.car_state(0)  # the learner drives away ahead of both
+        env.step(env.action_map.encode(*pure_pursuit(env.track, st.x, st.y, st.yaw, speed=2.5)))
+        crashed = crashed or any(core.trackers[i].crash_count for i in (1, 2))
+        if crashed or not all(core.trackers[i].active for i in (1, 2)):
+            break
+    assert crashed == (keep == 0.0)
+    if keep > 0:  # the faster bot ended up at the slower one's speed
+        assert core.world.car_state(2).speed == pytest.approx(0.8, abs=0.15)
+    env.close()

@@ -323,6 +323,10 @@ class RaceCore:
             )
         return objs
 
+    def projection(self, index: int) -> PointProjection:
+        """The car's track projection this step (computed once per step)."""
+        return self._projection(index)
+
     def _projection(self, index: int) -> PointProjection:
         """The car's track projection this step (computed once)."""
         proj = self._proj[index]
