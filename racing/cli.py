@@ -83,6 +83,12 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="evaluate the run's best evaluated checkpoint (checkpoints/best.pt), not the last",
     )
+    e.add_argument(
+        "--random-start",
+        action="store_true",
+        help="start each episode at a seeded random pose (default: the preset's "
+        "eval.random_start, usually the start line, as DeepRacer evaluates)",
+    )
     e.add_argument("--episodes", type=int, help="episodes (default: the preset's eval.episodes)")
     e.add_argument("--seed", type=int, help="seed of the first episode (default: eval.seed)")
     e.add_argument(
@@ -214,6 +220,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     if episodes < 1:
         raise PresetError(f"--episodes must be >= 1, got {episodes}")
     seed = args.seed if args.seed is not None else int(config["eval"]["seed"])
+    if args.random_start:
+        config["eval"]["random_start"] = True
     bots = None
     if args.opponent:
         if config["stage"] != "fixed_opponent":
@@ -252,6 +260,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
         "config": str(cfg_path),
         "global_step": int(learner.global_step),
         "seed": seed,
+        "random_start": bool(config["eval"]["random_start"]),
         "opponents": args.opponent or [],
     }
     out = args.json or (cfg_path.parent / "eval" / "eval.json")

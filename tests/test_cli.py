@@ -158,6 +158,20 @@ def test_eval_prints_a_table_writes_json_and_an_mp4(
     assert shape == (480, 960, 3)
 
 
+def test_eval_from_random_starts(demo_run: Path, tmp_path: Path) -> None:
+    """From the line a deterministic policy drives one episode however many are asked
+    for; --random-start gives seeded random starts (the same ones on every call)."""
+    returns = {}
+    for flag in ([], ["--random-start"], ["--random-start"]):
+        report = tmp_path / f"eval{len(returns)}.json"
+        assert main(["eval", str(demo_run), "--episodes", "3", "--json", str(report), *flag]) == 0
+        data = json.loads(report.read_text())
+        assert data["random_start"] == bool(flag)
+        returns[len(returns)] = [e["ret"] for e in data["episodes"]["car_0"]]
+    assert len(set(returns[0])) == 1
+    assert len(set(returns[1])) == 3 and returns[1] == returns[2]
+
+
 def test_eval_of_a_checkpoint_file_and_a_race_with_other_opponents(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
