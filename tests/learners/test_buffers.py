@@ -148,13 +148,14 @@ def test_errors_are_clear() -> None:
                 dict.fromkeys(AGENTS, False), dict.fromkeys(AGENTS, False))  # fmt: skip
 
 
-def test_state_dict_round_trip() -> None:
-    def mk() -> MultiAgentReplayBuffer:
-        return MultiAgentReplayBuffer(
-            AGENTS, dict.fromkeys(AGENTS, IMG), dict.fromkeys(AGENTS, 2), 50
-        )
+def _image_buffer(capacity: int) -> MultiAgentReplayBuffer:
+    return MultiAgentReplayBuffer(
+        AGENTS, dict.fromkeys(AGENTS, IMG), dict.fromkeys(AGENTS, 2), capacity
+    )
 
-    a, b = mk(), mk()
+
+def test_state_dict_round_trip() -> None:
+    a, b = _image_buffer(50), _image_buffer(50)
     _fill(a, 80, seed=4)
     b.load_state_dict(a.state_dict())
     r1, r2 = np.random.default_rng(1), np.random.default_rng(1)
@@ -163,12 +164,7 @@ def test_state_dict_round_trip() -> None:
 
 
 def test_a_partly_filled_buffer_saves_only_what_it_holds() -> None:
-    def mk() -> MultiAgentReplayBuffer:
-        return MultiAgentReplayBuffer(
-            AGENTS, dict.fromkeys(AGENTS, IMG), dict.fromkeys(AGENTS, 2), 1_000
-        )
-
-    a, b = mk(), mk()
+    a, b = _image_buffer(1_000), _image_buffer(1_000)
     _fill(a, 30, seed=5)
     sd = a.state_dict()
     written = sd["written"]
@@ -183,7 +179,7 @@ def test_a_partly_filled_buffer_saves_only_what_it_holds() -> None:
     # A checkpoint of the whole capacity (as older ones are) loads too.
     full = {**sd, "arrays": {k: torch.from_numpy(v.copy()) for k, v in a._all_arrays().items()}}
     del full["written"]
-    c = mk()
+    c = _image_buffer(1_000)
     c.load_state_dict(full)
     z = c.sample(64, np.random.default_rng(2))
     assert torch.equal(x.obs["a"], z.obs["a"])
@@ -191,10 +187,10 @@ def test_a_partly_filled_buffer_saves_only_what_it_holds() -> None:
 
 def test_an_empty_buffer_checkpoints(tmp_path: Path) -> None:
     """A learner saved before its first transition: zero-length arrays (1-d ones too)."""
-    buf = MultiAgentReplayBuffer(AGENTS, dict.fromkeys(AGENTS, IMG), dict.fromkeys(AGENTS, 2), 50)
+    buf = _image_buffer(50)
     sd = buf.state_dict()
     assert sd["written"] == 0 and sd["arrays"]["rew/a"].shape == (0,)
     path = save_checkpoint(tmp_path / "empty.pt", {"kind": "test", "buffer": sd})
-    other = MultiAgentReplayBuffer(AGENTS, dict.fromkeys(AGENTS, IMG), dict.fromkeys(AGENTS, 2), 50)
+    other = _image_buffer(50)
     other.load_state_dict(load_checkpoint(path, "test")["buffer"])
     assert other.state_dict()["written"] == 0
