@@ -1,27 +1,28 @@
-"""A PyBullet multi-car racing simulator with DeepRacer's tracks, cars and reward interface."""
+"""A PyBullet multi-car racing simulator with DeepRacer's tracks, cars and reward interface.
 
-from gymnasium.envs.registration import register
+The package is layered (see the README's architecture section): ``racing.sim``
+(tracks, dynamics, PyBullet world), ``racing.sensing`` (cameras, features),
+``racing.rewards``, ``racing.race`` (the race core and its read-only view),
+``racing.drivers`` (pure pursuit, bots), ``racing.envs`` (Gymnasium and
+PettingZoo), ``racing.render`` (video) and ``racing.experiment`` (the ``race``
+command). Importing ``racing`` itself loads none of them: the names below are
+resolved on first use, so ``import racing.sim.track`` stays a pure-numpy import.
+"""
 
-from racing.quiet import quiet_native_output
+from __future__ import annotations
 
-# PyBullet's C extension prints a build banner on import; keep it off the user's terminal.
-with quiet_native_output():
-    import pybullet  # noqa: F401
+from typing import TYPE_CHECKING, Any
 
-from racing.envs.factory import STAGES, make_env
-from racing.envs.multicar_env import MultiCarRaceEnv
-from racing.envs.race_env import RaceEnv
-
-register(id="racing/TimeTrial-v0", entry_point="racing.envs.race_env:RaceEnv")
-register(
-    id="racing/ObjectAvoidance-v0",
-    entry_point="racing.envs.race_env:RaceEnv",
-    kwargs={"obstacles": {"count": 3}},
-)
-register(
-    id="racing/FixedOpponent-v0",
-    entry_point="racing.envs.race_env:RaceEnv",
-    kwargs={"bots": [{"speed": 1.0}], "random_start": False},
-)
+if TYPE_CHECKING:
+    from racing.envs import STAGES, MultiCarRaceEnv, RaceEnv, make_env
 
 __all__ = ["STAGES", "MultiCarRaceEnv", "RaceEnv", "make_env"]
+
+
+def __getattr__(name: str) -> Any:
+    """The env entry points, imported from :mod:`racing.envs` when first asked for."""
+    if name in __all__:
+        import racing.envs
+
+        return getattr(racing.envs, name)
+    raise AttributeError(f"module 'racing' has no attribute {name!r}")

@@ -20,9 +20,9 @@ from typing import Any
 
 import cv2
 
+from racing.drivers.pure_pursuit import pure_pursuit
 from racing.envs.multicar_env import MultiCarRaceEnv
 from racing.envs.race_env import RaceEnv
-from racing.pure_pursuit import pure_pursuit
 
 try:  # run as a script (tools/ on the path) or imported as tools.bench_env
     from machine import machine_reference

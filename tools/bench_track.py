@@ -22,8 +22,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np
 
-from racing.pure_pursuit import pure_pursuit
-from racing.track import Track, get_track
+from racing.drivers.pure_pursuit import pure_pursuit
+from racing.sim.track import Track, get_track
 
 
 def _per_call_us(fn: Callable[[int], object], calls: int, repeats: int = 15) -> float:

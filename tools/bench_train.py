@@ -27,10 +27,10 @@ import numpy as np
 import torch
 from gymnasium import spaces
 
-from robust_marl.maddpg import MADDPG, MADDPGConfig
-from robust_marl.ppo import PPO, PPOConfig, make_vector_env
-from robust_marl.toy_envs import DotEnv, ReachTargetEnv
-from robust_marl.training import train
+from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
+from robust_marl.common.toy_envs import DotEnv, ReachTargetEnv
+from robust_marl.common.training import train
 
 AGENTS = ["car_0", "car_1"]
 CAMERA = spaces.Box(0, 255, (84, 84, 2), np.uint8)

@@ -31,10 +31,11 @@ import numpy as np
 import pybullet
 from numpy.typing import NDArray
 
-from racing import fast_camera as fc
-from racing.sensors import BulletCamera, CameraConfig
-from racing.track import get_track, shipped_track_names
-from racing.world import World
+from racing.sensing import fast_camera as fc
+from racing.sensing.bullet_camera import BulletCamera
+from racing.sensing.camera_config import CameraConfig
+from racing.sim.track import get_track, shipped_track_names
+from racing.sim.world import World
 
 try:  # run as a script (tools/ on the path) or imported as tools.compare_renderers
     from machine import machine_reference

@@ -20,8 +20,8 @@ from typing import Any
 import torch
 
 from racing import make_env
-from racing.quiet import quiet_native_output
-from robust_marl.ppo import PPO, make_vector_env
+from racing.sim.quiet import quiet_native_output
+from robust_marl.algos.ppo import PPO, make_vector_env
 
 
 def episode(learner: PPO, env: Any, seed: int) -> dict[str, Any]:

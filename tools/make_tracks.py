@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from racing.track import Track
+from racing.sim.track import Track
 
 TRACKS_DIR = Path(__file__).resolve().parents[1] / "tracks"
 SPACING = 0.17  # target waypoint spacing, metres

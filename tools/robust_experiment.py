@@ -7,7 +7,7 @@ uncertainty set come from the presets ``stage3_multicar_maddpg`` /
 centre-line-heavy and collision-averse, plus the nominal reward); only the
 budget is set here. Both methods get the same env steps and updates, for
 ``--seeds`` seeds each. Every trained pair of policies is then scored by
-:func:`robust_marl.robust_eval.robust_evaluate` on the same evaluation
+:func:`robust_marl.robust.evaluation.robust_evaluate` on the same evaluation
 episodes: nominal return, each arena's return, the worst arena (worst fixed
 reward of the hull), the exact state-dependent worst case and a nature
 trained against the frozen policies, plus completion % and collisions.
@@ -45,11 +45,12 @@ import numpy as np
 import torch
 
 from racing import make_env
-from racing.rewards import TERM_NAMES
-from robust_marl.maddpg import MADDPG, MADDPGConfig
-from robust_marl.robust import RobustMADDPG, RobustMADDPGConfig, make_weight_set
-from robust_marl.robust_eval import mean_ci95, robust_evaluate
-from robust_marl.training import MetricsLogger, train
+from racing.rewards.terms import TERM_NAMES
+from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.common.training import MetricsLogger, train
+from robust_marl.robust.evaluation import mean_ci95, robust_evaluate
+from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
+from robust_marl.robust.weight_sets import make_weight_set
 
 ROOT = Path(__file__).resolve().parent.parent
 PRESETS = {

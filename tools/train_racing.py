@@ -14,7 +14,7 @@ every evaluation, and the exact command.
     .venv/bin/python tools/train_racing.py --algo ppo --obs state --track oval \\
         --budget 300000 --seed 0 --out runs/racing/ppo_state_oval
 
-DDPG is MADDPG with one agent on :class:`robust_marl.wrappers.SingleAgentParallelEnv`
+DDPG is MADDPG with one agent on :class:`robust_marl.common.wrappers.SingleAgentParallelEnv`
 (its critic then sees the agent's own observation). PPO collects from a
 synchronous vector env of ``--num-envs`` copies in this process.
 
@@ -37,12 +37,12 @@ from typing import Any
 import numpy as np
 import torch
 
-from racing.envs.factory import make_env
-from racing.quiet import quiet_native_output
-from robust_marl.checkpoint import config_to_dict
-from robust_marl.maddpg import MADDPG, MADDPGConfig
-from robust_marl.ppo import PPO, PPOConfig, make_vector_env
-from robust_marl.training import (
+from racing.envs.stages import make_env
+from racing.sim.quiet import quiet_native_output
+from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
+from robust_marl.common.checkpoint import config_to_dict
+from robust_marl.common.training import (
     Callback,
     CheckpointCallback,
     EvalCallback,
@@ -51,7 +51,7 @@ from robust_marl.training import (
     TrainContext,
     train,
 )
-from robust_marl.wrappers import SingleAgentParallelEnv
+from robust_marl.common.wrappers import SingleAgentParallelEnv
 
 AGENT = "agent_0"
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -12,23 +11,14 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from racing.bots import make_bot
-from racing.envs.core import CoreConfig, RaceCore
-from racing.envs.race_env import (
-    ActionMap,
-    FrameStacker,
-    ObservationKind,
-    camera_config_from,
-    observation_space_for,
-    obstacle_config_from,
-    resolve_track,
-)
-from racing.obstacles import ObstacleConfig
-from racing.rewards import RewardSpec, make_reward_spec
-from racing.sensors import CAR_FEATURE_DIM, FEATURE_BOUND, CameraConfig
-from racing.track import Track
-from racing.video import TopDownMap
-from racing.world import WorldConfig
+from racing.envs.observations import FrameStacker, ObservationKind, observation_space_for
+from racing.envs.spec import MultiCarSpec, build_race
+from racing.errors import RacingError
+from racing.race.core import RaceCore
+from racing.race.view import RaceView
+from racing.rewards.terms import RewardSpec, make_reward_spec
+from racing.sensing.features import CAR_FEATURE_DIM, FEATURE_BOUND
+from racing.sim.track import Track
 
 
 class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
@@ -46,7 +36,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
     and action spaces of :class:`~racing.envs.race_env.RaceEnv` (same options).
     ``state()`` is the privileged global state, the slides' "god camera": for
     every car (learners, then bots) its feature vector
-    (:data:`~racing.sensors.CAR_FEATURE_NAMES`) followed by a "still racing" flag
+    (:data:`~racing.sensing.features.CAR_FEATURE_NAMES`) followed by a "still racing" flag
     (a car out of the race reads as all zeros), flattened, float32, shape
     ``state_space.shape``.
 
@@ -56,7 +46,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
     with the race terms ``overtake`` and ``crash`` (contacts with other cars)
     filled; ``reward`` is one spec for all agents, or a list with one per agent.
     ``info[agent]["params"]`` is the DeepRacer params dict plus the race keys of
-    :func:`racing.params.race_fields` (other cars' relative position, heading,
+    :func:`racing.rewards.params.race_fields` (other cars' relative position, heading,
     speed, progress gap; race position).
 
     ## Start, episode end
@@ -75,43 +65,32 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
 
     def __init__(
         self,
-        track: str | Path | Track = "reinvent2018",
+        track: str | Path | Track = MultiCarSpec.track,
         *,
-        num_cars: int = 2,
-        observation: ObservationKind = "camera",
-        action_space: str | Sequence[Sequence[float]] = "continuous",
-        speed_range: tuple[float, float] = (0.5, 3.0),
-        reward: Any = None,
-        camera: CameraConfig | dict[str, Any] | None = None,
-        frame_stack: int = 1,
-        max_steps: int = 1000,
-        laps: int = 1,
-        random_start: bool = False,
-        grid_spacing: float = 0.6,
-        start_slots: Sequence[int] | None = None,
-        control_hz: float = 15.0,
-        physics_substeps: int = 4,
-        obstacles: ObstacleConfig | dict[str, Any] | int | None = None,
-        bots: Sequence[Any] | None = None,
         render_mode: str | None = None,
+        spec: MultiCarSpec | None = None,
+        **options: Any,
     ) -> None:
-        if num_cars < 1:
-            raise ValueError(f"num_cars must be >= 1, got {num_cars}")
         if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+            raise RacingError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.track = resolve_track(track)
+        # The options live in one place, MultiCarSpec; the env adapts the race to PettingZoo.
+        self.spec_options = spec or MultiCarSpec.from_options({"track": track, **options})
+        opts = self.spec_options
+        num_cars = opts.num_cars
+        if num_cars < 1:
+            raise RacingError(f"num_cars must be >= 1, got {num_cars}")
         self.num_learners = num_cars
         self.possible_agents = [f"car_{i}" for i in range(num_cars)]
         self.agents: list[str] = []
-        self.observation_kind: ObservationKind = observation
-        cam_cfg = camera_config_from(camera)
-        world_cfg = WorldConfig(control_hz=control_hz, physics_substeps=physics_substeps)
-        self.action_map = ActionMap(action_space, tuple(speed_range), world_cfg.car)  # type: ignore[arg-type]
-        self._obs_space = observation_space_for(observation, cam_cfg, frame_stack)
+        self.observation_kind: ObservationKind = opts.observation
+        self._obs_space = observation_space_for(
+            opts.observation, opts.camera_config(), opts.frame_stack
+        )
+        reward = opts.reward
         if isinstance(reward, list):
             if len(reward) != num_cars:
-                raise ValueError(
+                raise RacingError(
                     f"reward list needs one entry per car ({num_cars}), got {len(reward)}"
                 )
             specs = [make_reward_spec(r) for r in reward]
@@ -119,33 +98,23 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
             one = make_reward_spec(reward)
             specs = [RewardSpec(dict(one.weights), one.function) for _ in range(num_cars)]
         self.reward_specs = specs
-        bot_list = [make_bot(b, self.action_map) for b in (bots or [])]
-        needs_camera = observation in ("camera", "both") or any(
-            getattr(b, "observation", "") == "camera" for b in bot_list
-        )
-        total = num_cars + len(bot_list)
-        self._core_config = CoreConfig(
-            num_cars=total,
-            world=world_cfg,
-            camera=cam_cfg if needs_camera else None,
-            laps=laps,
-            max_steps=max_steps,
-            random_start=random_start,
-            grid_spacing=grid_spacing,
-            start_slots=None if start_slots is None else tuple(int(k) for k in start_slots),
-            obstacles=obstacle_config_from(obstacles),
-        )
-        bot_map = {num_cars + k: b for k, b in enumerate(bot_list)}
-        self.core: RaceCore | None = RaceCore(
-            self.track, self._core_config, specs + [RewardSpec() for _ in bot_list], bot_map
-        )
+        race = build_race(opts, specs)
+        self.track = race.track
+        self.action_map = race.action_map
+        self.core: RaceCore | None = race.core
+        total = race.core.config.num_cars
         self.state_space = spaces.Box(
             -FEATURE_BOUND, FEATURE_BOUND, shape=(total * (CAR_FEATURE_DIM + 1),), dtype=np.float32
         )
-        self._stack = FrameStacker(frame_stack)
+        self._stack = FrameStacker(opts.frame_stack)
         self._overtakes = dict.fromkeys(self.possible_agents, 0)
         self.np_random, _ = seeding.np_random(None)
-        self._map: TopDownMap | None = None
+        self._map: Any = None
+
+    @property
+    def race(self) -> RaceView:
+        """A read-only view of the race (cars, track, metrics), for drivers and tools."""
+        return self._require_core().view
 
     # PettingZoo requires the same space object on every call: these return stored objects.
     def observation_space(self, agent: str) -> spaces.Space[Any]:
@@ -158,7 +127,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
 
     def _check_agent(self, agent: str) -> None:
         if agent not in self.possible_agents:
-            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+            raise RacingError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
 
     def _require_core(self) -> RaceCore:
         if self.core is None:
@@ -210,18 +179,14 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
             raise RuntimeError("no agents left: call reset()")
         unknown = sorted(set(actions) - set(self.agents))
         if unknown:
-            raise ValueError(f"actions for agents that are not racing: {unknown}")
+            raise RacingError(f"actions for agents that are not racing: {unknown}")
         commands = {}
         for a in self.agents:
             i = self.possible_agents.index(a)
             if a in actions:
                 commands[i] = self.action_map(actions[a])
         core.step(commands)
-        for i in core.bots:
-            if core.trackers[i].active and any(
-                v for k, v in core.trackers[i].events.items() if k != "lap_complete"
-            ):
-                core.park(i)
+        core.retire_fallen_bots()
         truncate_all = core.truncated()
         obs, rewards, terms, truncs, infos = {}, {}, {}, {}, {}
         for a in self.agents:
@@ -257,8 +222,10 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
             return None
         core = self._require_core()
         if self._map is None:
+            from racing.render.topdown import TopDownMap  # drawing code only when rendering
+
             self._map = TopDownMap(self.track)
-        return np.ascontiguousarray(self._map.draw(core)[:, :, ::-1])
+        return np.ascontiguousarray(self._map.draw(core.view)[:, :, ::-1])
 
     def close(self) -> None:
         if self.core is not None:

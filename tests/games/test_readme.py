@@ -5,9 +5,8 @@ from __future__ import annotations
 import contextlib
 import io
 import re
-from pathlib import Path
 
-README = Path(__file__).resolve().parents[2] / "README.md"
+from tests.paths import README
 
 
 def _snippet() -> str:

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from robust_marl.robust import HullWeightSet, make_weight_set
-from robust_marl.robust_eval import mean_ci95, robust_evaluate
+from robust_marl.robust.evaluation import mean_ci95, robust_evaluate
+from robust_marl.robust.weight_sets import HullWeightSet, make_weight_set
 
 from .games import TERM_NAMES, TwoWeightingGame
 

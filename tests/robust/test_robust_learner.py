@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 import torch
 
-from robust_marl.maddpg import MADDPG, MADDPGConfig
-from robust_marl.robust import RobustMADDPG, RobustMADDPGConfig
-from robust_marl.training import CheckpointCallback, train
+from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.common.training import CheckpointCallback, train
+from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
 
 from .games import (
     TERM_NAMES,

@@ -11,12 +11,12 @@ from gymnasium import spaces
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from robust_marl.nets import init_module
-from robust_marl.robust import (
+from robust_marl.common.nets import init_module
+from robust_marl.robust.nature import NatureNet
+from robust_marl.robust.weight_sets import (
     BallWeightSet,
     BoxWeightSet,
     HullWeightSet,
-    NatureNet,
     WeightSet,
     make_weight_set,
     weight_vector,

@@ -1,0 +1,91 @@
+"""The env's action spaces and their decoding into DeepRacer's (steering, speed) commands."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from racing.errors import RacingError
+from racing.sim.dynamics import CarSpec
+
+# DeepRacer-like default discrete action space: 5 steering angles x 2 speeds.
+DEFAULT_DISCRETE_ACTIONS: tuple[tuple[float, float], ...] = tuple(
+    (steer, speed) for steer in (-30.0, -15.0, 0.0, 15.0, 30.0) for speed in (1.0, 2.0)
+)
+
+
+class ActionMap:
+    """Turns an env action (Box or Discrete) into a (steering deg, speed m/s) command."""
+
+    def __init__(
+        self,
+        kind: str | Sequence[Sequence[float]],
+        speed_range: tuple[float, float],
+        car: CarSpec,
+    ) -> None:
+        if isinstance(kind, str) and kind == "continuous":
+            lo, hi = speed_range
+            if not car.min_speed <= lo < hi <= car.max_speed:
+                raise RacingError(
+                    f"speed_range must satisfy {car.min_speed} <= low < high <= {car.max_speed}, got {speed_range}"
+                )
+            self.table: NDArray[np.float64] | None = None
+            # Learners want a normalised Box; the physical ranges live here.
+            self.low = np.array([-car.max_steering_deg, lo])
+            self.high = np.array([car.max_steering_deg, hi])
+            self._bounds = (-car.max_steering_deg, float(lo), car.max_steering_deg, float(hi))
+            self.space: spaces.Space[Any] = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        else:
+            table = (
+                np.asarray(DEFAULT_DISCRETE_ACTIONS, dtype=np.float64)
+                if isinstance(kind, str) and kind == "discrete"
+                else np.asarray(kind, dtype=np.float64)
+            )
+            if table.ndim != 2 or table.shape[1] != 2 or len(table) < 1:
+                raise RacingError(
+                    f"action_space must be 'continuous', 'discrete' or a list of (steering, speed) pairs, got {kind!r}"
+                )
+            self.table = table
+            self.space = spaces.Discrete(len(table))
+
+    def __call__(self, action: Any) -> tuple[float, float]:
+        if self.table is not None:
+            a = int(np.asarray(action).reshape(()))
+            if not 0 <= a < len(self.table):
+                raise RacingError(f"discrete action {a} out of range [0, {len(self.table)})")
+            steer, speed = self.table[a]
+            return float(steer), float(speed)
+        if isinstance(action, np.ndarray) and action.shape == (2,) and action.dtype.kind == "f":
+            # The common case, without building a new array.
+            v0, v1 = action.tolist()
+        else:
+            arr = np.asarray(action, dtype=np.float64).reshape(-1)
+            if arr.shape != (2,):
+                raise RacingError(
+                    f"continuous action must be 2 finite numbers (steering, speed), got {action!r}"
+                )
+            v0, v1 = float(arr[0]), float(arr[1])
+        if not (math.isfinite(v0) and math.isfinite(v1)):
+            raise RacingError(
+                f"continuous action must be 2 finite numbers (steering, speed), got {action!r}"
+            )
+        a0 = min(max(v0, -1.0), 1.0)
+        a1 = min(max(v1, -1.0), 1.0)
+        lo0, lo1, hi0, hi1 = self._bounds
+        return (
+            lo0 + (a0 + 1.0) / 2.0 * (hi0 - lo0),
+            lo1 + (a1 + 1.0) / 2.0 * (hi1 - lo1),
+        )
+
+    def encode(self, steering_deg: float, speed: float) -> Any:
+        """The env action for a physical (steering deg, speed m/s) command (continuous),
+        or the index of the nearest table entry (discrete)."""
+        if self.table is not None:
+            return int(np.argmin(np.abs(self.table - [steering_deg, speed]).sum(axis=1)))
+        phys = np.clip([steering_deg, speed], self.low, self.high)
+        return (2.0 * (phys - self.low) / (self.high - self.low) - 1.0).astype(np.float32)

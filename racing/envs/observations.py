@@ -1,0 +1,53 @@
+"""Observation spaces of the envs and the frame stacker behind ``frame_stack``."""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any, Literal
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import NDArray
+
+from racing.errors import RacingError
+from racing.sensing.camera_config import CameraConfig
+from racing.sensing.features import CAR_FEATURE_DIM, FEATURE_BOUND
+
+ObservationKind = Literal["camera", "state", "both"]
+
+
+class FrameStacker:
+    """Keeps the last k camera frames of each car, stacked as channels."""
+
+    def __init__(self, k: int) -> None:
+        if k < 1:
+            raise RacingError(f"frame_stack must be >= 1, got {k}")
+        self.k = k
+        self._frames: dict[int, deque[NDArray[np.uint8]]] = {}
+
+    def reset(self, car: int, frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        self._frames[car] = deque([frame] * self.k, maxlen=self.k)
+        return self.get(car)
+
+    def push(self, car: int, frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        self._frames[car].append(frame)
+        return self.get(car)
+
+    def get(self, car: int) -> NDArray[np.uint8]:
+        return np.concatenate(list(self._frames[car]), axis=2)
+
+
+def observation_space_for(
+    kind: ObservationKind, camera: CameraConfig, stack: int
+) -> spaces.Space[Any]:
+    cam = spaces.Box(
+        0, 255, shape=(camera.height, camera.width, camera.channels * stack), dtype=np.uint8
+    )
+    state = spaces.Box(-FEATURE_BOUND, FEATURE_BOUND, shape=(CAR_FEATURE_DIM,), dtype=np.float32)
+    if kind == "camera":
+        return cam
+    if kind == "state":
+        return state
+    if kind == "both":
+        return spaces.Dict({"camera": cam, "state": state})
+    raise RacingError(f"observation must be 'camera', 'state' or 'both', got {kind!r}")

@@ -1,0 +1,193 @@
+"""One spec of the env options: :class:`RaceSpec`, written once, read by every env and preset.
+
+Both envs (Gymnasium's :class:`~racing.envs.race_env.RaceEnv` and PettingZoo's
+:class:`~racing.envs.multicar_env.MultiCarRaceEnv`) take the same options; before
+this module each declared them again, and the preset schema and its defaults
+repeated them a third and a fourth time. Now the options, their defaults and
+their documentation live in these dataclasses: the envs forward their keyword
+arguments here (as PettingZoo's pursuit env forwards to its simulation object),
+:func:`build_race` turns a spec into the :class:`~racing.race.core.RaceCore` both
+envs drive, and ``racing.experiment.presets`` derives its ``[env]`` schema from the
+fields (a test ties the two together).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Self
+
+from racing.drivers.bots import make_bot
+from racing.envs.actions import ActionMap
+from racing.envs.observations import ObservationKind
+from racing.errors import RacingError
+from racing.race.core import CoreConfig, RaceCore
+from racing.race.view import Driver
+from racing.rewards.terms import RewardSpec
+from racing.sensing.camera_config import CameraConfig
+from racing.sim.obstacles import ObstacleConfig
+from racing.sim.track import Track, get_track
+from racing.sim.world import WorldConfig
+
+
+@dataclass(frozen=True)
+class RaceSpec:
+    """The options of a single-learner race (time trial, stages 1 and 2).
+
+    ``track``: a shipped name, a path to a DeepRacer route ``.npy`` or a Track.
+    ``observation``: "camera" (the car's own camera), "state" (the privileged
+    vector of :data:`~racing.sensing.features.CAR_FEATURE_NAMES`) or "both".
+    ``action_space``: "continuous", "discrete" or a list of (steering, speed) pairs.
+    ``speed_range``: the continuous action's speeds, m/s. ``reward``: a DeepRacer
+    ``reward_function(params)``, a reward ``.py`` path, a built-in name, or a dict
+    of term weights (None: the default weights). ``camera``: a
+    :class:`~racing.sensing.camera_config.CameraConfig` or a dict of its fields.
+    ``frame_stack``: camera frames stacked as channels. ``max_steps``: truncation.
+    ``laps``: laps to complete. ``random_start``: random poses instead of the grid.
+    ``control_hz``, ``physics_substeps``: rates. ``obstacles``: boxes (a count, a
+    dict of :class:`~racing.sim.obstacles.ObstacleConfig` fields, or one).
+    ``bots``: cars the env drives itself (dicts of
+    :class:`~racing.drivers.bots.LaneBotConfig` fields, or policy bots).
+    """
+
+    track: str | Path | Track = "reinvent2018"
+    observation: ObservationKind = "camera"
+    action_space: str | Sequence[Sequence[float]] = "continuous"
+    speed_range: tuple[float, float] = (0.5, 3.0)
+    reward: Any = None
+    camera: CameraConfig | dict[str, Any] | None = None
+    frame_stack: int = 1
+    max_steps: int = 1000
+    laps: int = 1
+    random_start: bool = True
+    control_hz: float = 15.0
+    physics_substeps: int = 4
+    obstacles: ObstacleConfig | dict[str, Any] | int | None = None
+    bots: Sequence[Any] | None = None
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any]) -> Self:
+        """A spec from keyword options; an unknown option is one line naming it."""
+        valid = [f.name for f in dataclasses.fields(cls)]
+        unknown = sorted(set(options) - set(valid))
+        if unknown:
+            raise TypeError(f"{cls.__name__}: unknown option(s) {unknown}; valid: {valid}")
+        return cls(**options)
+
+    @property
+    def num_learners(self) -> int:
+        """Cars the caller drives (the rest are bots)."""
+        return 1
+
+    def camera_config(self) -> CameraConfig:
+        """The camera option as a config (defaults when unset)."""
+        if self.camera is None:
+            return CameraConfig()
+        if isinstance(self.camera, CameraConfig):
+            return self.camera
+        return CameraConfig(**self.camera)
+
+    def obstacle_config(self) -> ObstacleConfig | None:
+        """The obstacles option as a config (None: no boxes)."""
+        obstacles = self.obstacles
+        if obstacles is None or isinstance(obstacles, ObstacleConfig):
+            return obstacles
+        if isinstance(obstacles, int):
+            return ObstacleConfig(count=obstacles)
+        fields = dict(obstacles)
+        valid = set(ObstacleConfig.__dataclass_fields__)
+        unknown = sorted(set(fields) - valid)
+        if unknown:
+            raise RacingError(f"unknown obstacle option(s) {unknown}; valid: {sorted(valid)}")
+        if "size" in fields:
+            fields["size"] = tuple(fields["size"])
+        if "positions" in fields:
+            fields["positions"] = tuple((float(p), str(lane)) for p, lane in fields["positions"])
+        return ObstacleConfig(**fields)
+
+    def world_config(self) -> WorldConfig:
+        """Simulation rates."""
+        return WorldConfig(control_hz=self.control_hz, physics_substeps=self.physics_substeps)
+
+    def resolve_track(self) -> Track:
+        """The track option loaded."""
+        return self.track if isinstance(self.track, Track) else get_track(self.track)
+
+    def core_extras(self) -> dict[str, Any]:
+        """CoreConfig fields only a multi-car spec sets."""
+        return {}
+
+
+@dataclass(frozen=True)
+class MultiCarSpec(RaceSpec):
+    """A stage-3 race: :class:`RaceSpec`'s options plus the learner cars and their grid.
+
+    ``num_cars``: learner cars (agents). ``grid_spacing``: metres between grid
+    slots. ``start_slots``: the grid slot of each car, learners then bots (0 =
+    front). Cars start on the grid by default (``random_start=False``).
+    """
+
+    random_start: bool = False
+    num_cars: int = 2
+    grid_spacing: float = 0.6
+    start_slots: Sequence[int] | None = None
+
+    @property
+    def num_learners(self) -> int:
+        """Cars the caller drives (the rest are bots)."""
+        return self.num_cars
+
+    def core_extras(self) -> dict[str, Any]:
+        """CoreConfig fields of the grid."""
+        slots = None if self.start_slots is None else tuple(int(k) for k in self.start_slots)
+        return {"grid_spacing": self.grid_spacing, "start_slots": slots}
+
+
+@dataclass
+class BuiltRace:
+    """What :func:`build_race` makes of a spec."""
+
+    track: Track
+    core: RaceCore
+    action_map: ActionMap
+    camera: CameraConfig
+
+
+def build_race(spec: RaceSpec, rewards: Sequence[RewardSpec]) -> BuiltRace:
+    """The race core of a spec, with one reward spec per learner car.
+
+    Bots get neutral reward specs (their rewards are computed, never used). A
+    camera is rendered when the learners observe it or a policy bot reads one.
+    """
+    if spec.num_learners < 1:
+        raise RacingError(f"num_cars must be >= 1, got {spec.num_learners}")
+    if len(rewards) != spec.num_learners:
+        raise RacingError(
+            f"need one reward per learner car ({spec.num_learners}), got {len(rewards)}"
+        )
+    track = spec.resolve_track()
+    camera = spec.camera_config()
+    world = spec.world_config()
+    action_map = ActionMap(spec.action_space, tuple(spec.speed_range), world.car)  # type: ignore[arg-type]
+    bots = [make_bot(b, action_map) for b in (spec.bots or [])]
+    needs_camera = spec.observation in ("camera", "both") or any(
+        getattr(b, "observation", "") == "camera" for b in bots
+    )
+    config = CoreConfig(
+        num_cars=spec.num_learners + len(bots),
+        world=world,
+        camera=camera if needs_camera else None,
+        laps=spec.laps,
+        max_steps=spec.max_steps,
+        random_start=spec.random_start,
+        obstacles=spec.obstacle_config(),
+        **spec.core_extras(),
+    )
+    bot_map: dict[int, Driver] = {spec.num_learners + k: b for k, b in enumerate(bots)}
+    core = RaceCore(track, config, [*rewards, *(RewardSpec() for _ in bots)], bot_map)
+    return BuiltRace(track, core, action_map, camera)
+
+
+__all__ = ["BuiltRace", "MultiCarSpec", "RaceSpec", "build_race"]

@@ -1,0 +1,3 @@
+"""The ``race`` command and what it runs: presets and their schema, the learner
+registry, training runs, evaluation.
+"""

@@ -1,0 +1,196 @@
+"""Training callbacks of a run: logging and the progress bar, periodic evaluation with
+the best checkpoint, and a graceful stop on SIGINT / SIGTERM."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from types import FrameType
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from racing.experiment.evaluate import EvalResult, eval_scalars, eval_score
+from racing.experiment.run_dir import (
+    CsvLog,
+)
+from robust_marl.common.training import (
+    Callback,
+    StepReport,
+    TrainContext,
+)
+
+
+class RunLogger(Callback):
+    """Progress bar (steps, episodes, mean return, completion %, steps/s, ETA) and
+    metrics rows every ``every`` steps."""
+
+    def __init__(
+        self,
+        every: int,
+        log: CsvLog,
+        episodes: list[dict[str, float]],
+        tb: Any = None,
+        progress: bool = True,
+    ) -> None:
+        self.every = every
+        self.log = log
+        self.episodes = episodes
+        self.tb = tb
+        self.progress = progress
+        self.bar: tqdm[Any] | None = None
+        self.count = 0
+        self.recent: deque[dict[str, float]] = deque(maxlen=20)
+        self._sums: dict[str, float] = {}
+        self._n: dict[str, int] = {}
+        self._window: list[dict[str, float]] = []
+        self._t0 = time.perf_counter()
+        self._step0 = 0
+
+    def on_start(self, ctx: TrainContext) -> None:
+        self._t0 = time.perf_counter()
+        self._step0 = ctx.step
+        self.bar = tqdm(
+            total=ctx.total_steps,
+            initial=ctx.step,
+            unit="step",
+            disable=not self.progress,
+            mininterval=0.5,
+            dynamic_ncols=True,
+        )
+
+    def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        for k, v in report.metrics.items():
+            if math.isfinite(v):
+                self._sums[k] = self._sums.get(k, 0.0) + v
+                self._n[k] = self._n.get(k, 0) + 1
+        new, self.episodes[:] = list(self.episodes), []
+        self.count += len(new)
+        self.recent.extend(new)
+        self._window.extend(new)
+        if self.bar is not None:
+            self.bar.update(report.steps)
+            if self.recent:
+                self.bar.set_postfix(
+                    ep=self.count,
+                    ret=f"{np.mean([e['return'] for e in self.recent]):.1f}",
+                    done=f"{np.mean([e['completion_pct'] for e in self.recent]):.0f}%",
+                    refresh=False,
+                )
+        if ctx.step // self.every > (ctx.step - report.steps) // self.every:
+            self.flush(ctx)
+
+    def flush(self, ctx: TrainContext) -> None:
+        row: dict[str, float] = {"global_step": float(ctx.step), "time": ctx.elapsed}
+        row.update({k: self._sums[k] / self._n[k] for k in sorted(self._sums)})
+        if self._window:
+            for key in ("return", "completion_pct", "lap_complete", "crashes", "offtrack"):
+                row[f"train/{key}"] = float(np.mean([e[key] for e in self._window]))
+            row["train/episodes"] = float(self.count)
+        row["train/steps_per_s"] = (ctx.step - self._step0) / max(
+            time.perf_counter() - self._t0, 1e-9
+        )
+        self._sums, self._n, self._window = {}, {}, []
+        self.log.write(row)
+        if self.tb is not None:
+            for k, v in row.items():
+                if k not in ("global_step", "time"):
+                    self.tb.add_scalar(k, v, int(ctx.step))
+
+    def on_end(self, ctx: TrainContext) -> None:
+        if self._n or self._window:
+            self.flush(ctx)
+        if self.bar is not None:
+            self.bar.close()
+
+
+class PeriodicEval(Callback):
+    """Evaluates every ``every`` steps and at the end (not after a stop signal)."""
+
+    def __init__(
+        self,
+        evaluate: Callable[[Any], EvalResult],
+        every: int,
+        log: CsvLog,
+        stopper: GracefulStop,
+        tb: Any = None,
+        best_path: Path | None = None,
+    ) -> None:
+        self.evaluate = evaluate
+        self.best_path = best_path
+        self.best: dict[str, float] = {}
+        self.best_step = -1
+        self._best_score: tuple[float, ...] | None = None
+        self.every = every
+        self.log = log
+        self.stopper = stopper
+        self.tb = tb
+        self.last: dict[str, float] = {}
+        self.last_step = -1
+
+    def run(self, ctx: TrainContext) -> None:
+        result = self.evaluate(ctx.learner)
+        scalars = eval_scalars(result)
+        self.last = scalars
+        self.last_step = ctx.step
+        score = eval_score(result)
+        if self._best_score is None or score > self._best_score:
+            # Off-policy learners can fall apart after learning to lap; keep the best.
+            self._best_score, self.best, self.best_step = score, scalars, ctx.step
+            if self.best_path is not None:
+                ctx.learner.save(self.best_path, include_buffer=False)
+        row = {"global_step": float(ctx.step), "time": ctx.elapsed}
+        row.update({f"eval/{k}": v for k, v in scalars.items()})
+        self.log.write(row)
+        if self.tb is not None:
+            for k, v in scalars.items():
+                self.tb.add_scalar(f"eval/{k}", v, int(ctx.step))
+        tqdm.write(
+            f"eval @ {ctx.step:,} steps: completion {scalars['completion_pct']:.1f}%, "
+            f"laps {scalars['laps_completed_pct']:.0f}%, crashes {scalars['crashes']:.0f}, "
+            f"off-track {scalars['offtrack']:.0f}"
+        )
+
+    def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        if self.every > 0 and ctx.step // self.every > (ctx.step - report.steps) // self.every:
+            self.run(ctx)
+
+    def on_end(self, ctx: TrainContext) -> None:
+        if self.stopper.signum is None and self.last_step != ctx.step:
+            self.run(ctx)
+
+
+class GracefulStop(Callback):
+    """SIGINT / SIGTERM ask the loop to stop after the current step (then the
+    checkpoint callback saves); a second signal interrupts at once."""
+
+    def __init__(self) -> None:
+        self.signum: int | None = None
+        self._old: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: FrameType | None) -> None:
+        if self.signum is not None:
+            raise KeyboardInterrupt
+        self.signum = signum
+        tqdm.write(
+            f"{signal.Signals(signum).name}: stopping after this step and saving a checkpoint "
+            "(again to abort)"
+        )
+
+    def __enter__(self) -> GracefulStop:
+        for s in (signal.SIGINT, signal.SIGTERM):
+            self._old[s] = signal.signal(s, self._handle)
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for s, old in self._old.items():
+            signal.signal(s, old)
+
+    def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        if self.signum is not None:
+            ctx.stop = True

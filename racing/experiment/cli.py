@@ -1,0 +1,375 @@
+"""``race``: train, evaluate and watch racing policies from presets.
+
+Sub-commands: ``train``, ``eval``, ``presets``, ``tracks``. Every bad input
+(unknown preset key, wrong type, missing file, corrupt checkpoint, ...) ends
+with one ``race: error: ...`` line on stderr and exit code 2; a stop by
+SIGINT/SIGTERM saves a checkpoint and exits with 128 + the signal number.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from racing.errors import RacingError
+from robust_marl.errors import ConfigError
+
+EXAMPLES = """\
+examples:
+  race presets                                   list the shipped presets
+  race train --preset demo                       train the demo preset into runs/demo
+  race train --preset stage1_object_avoidance --set train.total_steps=20000 --seed 3
+  race train --preset demo --set env.track=reinvent2018 --init-from runs/demo --out runs/warm
+  race train --resume --out runs/demo            continue a stopped run
+  race eval runs/demo --episodes 5 --video demo.mp4
+  race eval runs/stage2_fixed_opponent --opponent bot:1.5 --opponent bot:2.0
+  race tracks --preview tracks.png
+"""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="race",
+        description="Train, evaluate and watch DeepRacer-style racing policies "
+        "(PyBullet simulator; PPO and MADDPG learners).",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    t = sub.add_parser(
+        "train",
+        help="train a preset into a run directory",
+        description="Train the learner of a preset. The run directory gets the resolved\n"
+        "config, metrics.csv, periodic checkpoints and evaluations, and a learning curve.\n"
+        "Ctrl-C or SIGTERM saves a checkpoint and stops; --resume continues.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    t.add_argument("--preset", help="preset name (see `race presets`) or path to a .toml file")
+    t.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a preset value, e.g. env.track=oval or learner.lr=1e-4 (repeatable)",
+    )
+    t.add_argument("--seed", type=int, help="seed (overrides the preset's)")
+    t.add_argument("--out", type=Path, help="run directory (default runs/<preset name>)")
+    t.add_argument("--resume", action="store_true", help="continue the run in --out")
+    t.add_argument("--init-from", metavar="RUN|CKPT", help="warm-start the model from another run")
+    t.add_argument("--overwrite", action="store_true", help="replace an existing run in --out")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch and OpenCV threads (default 1: small nets, 2 cores)",
+    )
+
+    e = sub.add_parser(
+        "eval",
+        help="evaluate a run or checkpoint; optional MP4 video",
+        description="Evaluate a trained policy: prints a table of DeepRacer's evaluation\n"
+        "metrics and writes them as JSON; --video renders the first episode as an MP4.",
+        epilog=EXAMPLES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    e.add_argument("run", metavar="RUN|CKPT", help="run directory or checkpoint file")
+    e.add_argument(
+        "--best",
+        action="store_true",
+        help="evaluate the run's best evaluated checkpoint (checkpoints/best.pt), not the last",
+    )
+    e.add_argument(
+        "--random-start",
+        action="store_true",
+        help="start each episode at a seeded random pose (default: the preset's "
+        "eval.random_start, usually the start line, as DeepRacer evaluates)",
+    )
+    e.add_argument("--episodes", type=int, help="episodes (default: the preset's eval.episodes)")
+    e.add_argument("--seed", type=int, help="seed of the first episode (default: eval.seed)")
+    e.add_argument(
+        "--opponent",
+        action="append",
+        metavar="SPEC",
+        help="replace the bots (stage 2): bot:SPEED, bot:SPEED:steady (no lane changes), "
+        "or a run directory / checkpoint whose policy drives the bot (repeatable)",
+    )
+    e.add_argument("--video", type=Path, metavar="OUT.mp4", help="write the first episode as MP4")
+    e.add_argument("--json", type=Path, help="where to write the JSON (default RUN/eval/eval.json)")
+    e.add_argument("--threads", type=int, default=1, help="torch and OpenCV threads (default 1)")
+
+    sub.add_parser("presets", help="list the shipped presets")
+    tr = sub.add_parser("tracks", help="list the shipped tracks")
+    tr.add_argument("--preview", type=Path, metavar="OUT.png", help="draw every track into a PNG")
+    return p
+
+
+# ---------------------------------------------------------------------- train
+def cmd_train(args: argparse.Namespace) -> int:
+    from racing.experiment.presets import PresetError, load_preset
+    from racing.experiment.run_dir import RunPaths, resumed_config
+    from racing.experiment.train import train_run
+
+    if args.resume:
+        if args.out is None:
+            if args.preset is None:
+                raise PresetError("--resume needs --out RUN_DIR (or --preset NAME for runs/NAME)")
+            args.out = Path("runs") / load_preset(args.preset).get("name", args.preset)
+        if args.seed is not None or args.init_from:
+            raise PresetError("--resume continues a run as it was: drop --seed and --init-from")
+        config = resumed_config(RunPaths(args.out), args.overrides)
+    else:
+        if args.preset is None:
+            raise PresetError("race train needs --preset NAME|PATH (see `race presets`)")
+        config = load_preset(args.preset, args.overrides, args.seed)
+        if args.out is None:
+            args.out = Path("runs") / config["name"]
+    out: Path = args.out
+    print(f"run directory: {out}")
+    summary = train_run(
+        config,
+        out,
+        resume=args.resume,
+        init_from=args.init_from,
+        overwrite=args.overwrite,
+        progress=not args.no_progress,
+    )
+    run = RunPaths(out)
+    rate = summary.global_step / max(summary.seconds, 1e-9) if not args.resume else None
+    print(
+        f"{summary.status}: {summary.global_step:,} steps, {summary.seconds:.0f} s this session"
+        + (f" ({rate:.0f} steps/s)" if rate else "")
+    )
+    if summary.last_eval:
+        ev = summary.last_eval
+        print(
+            f"last evaluation: completion {ev['completion_pct']:.1f}%, "
+            f"laps completed {ev['laps_completed_pct']:.0f}%, crashes {ev['crashes']:.0f}, "
+            f"off-track {ev['offtrack']:.0f}"
+        )
+    for label, path in (
+        ("config", run.config),
+        ("metrics", run.metrics),
+        ("checkpoint", run.checkpoint),
+        ("learning curve", run.curve),
+        ("status", run.status),
+    ):
+        print(f"  {label:<15}{path}")
+    if summary.signum is not None:
+        print(f"stopped by signal; continue with: race train --resume --out {out}")
+        return 128 + summary.signum
+    print(f"next: race eval {out} --video {run.eval_dir / 'video.mp4'}")
+    return 0
+
+
+# ---------------------------------------------------------------------- eval
+def _opponents(specs: Sequence[str]) -> list[Any]:
+    from racing.experiment.envs import make_eval_env
+    from racing.experiment.learners import restore_learner
+    from racing.experiment.presets import PresetError, load_preset
+    from racing.experiment.run_dir import find_run
+
+    bots: list[Any] = []
+    for spec in specs:
+        if spec.startswith("bot:"):
+            parts = spec.split(":")
+            try:
+                speed = float(parts[1])
+            except (IndexError, ValueError):
+                raise PresetError(
+                    f"--opponent {spec!r}: expected bot:SPEED, e.g. bot:1.5"
+                ) from None
+            if len(parts) > 3 or (len(parts) == 3 and parts[2] != "steady"):
+                raise PresetError(f"--opponent {spec!r}: expected bot:SPEED or bot:SPEED:steady")
+            bots.append({"speed": speed, "lane_changes": len(parts) == 2})
+            continue
+        cfg_path, ckpt = find_run(spec)
+        cfg = load_preset(cfg_path)
+        if cfg["env"]["observation"] != "state":
+            raise PresetError(f"--opponent {spec}: only state-observation policies can drive a bot")
+        env = make_eval_env(cfg)
+        try:
+            learner = restore_learner(cfg, ckpt, env)
+        finally:
+            env.close()
+        agents = getattr(learner, "agents", None)
+        if agents is not None:
+            if len(agents) != 1:
+                raise PresetError(f"--opponent {spec}: a bot needs a one-car policy")
+            first = agents[0]
+            bots.append(
+                {
+                    "policy": lambda o, lrn=learner, a=first: lrn.act({a: o})[a],
+                    "observation": "state",
+                }
+            )
+        else:
+            bots.append({"policy": lambda o, lrn=learner: lrn.act(o), "observation": "state"})
+    return bots
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    from racing.experiment.envs import make_eval_env
+    from racing.experiment.evaluate import robust_returns, robust_table, run_evaluation
+    from racing.experiment.learners import restore_learner
+    from racing.experiment.presets import PresetError, load_preset
+    from racing.experiment.run_dir import find_run
+
+    cfg_path, ckpt = find_run(args.run, best=args.best)
+    config = load_preset(cfg_path)
+    episodes = args.episodes if args.episodes is not None else int(config["eval"]["episodes"])
+    if episodes < 1:
+        raise PresetError(f"--episodes must be >= 1, got {episodes}")
+    seed = args.seed if args.seed is not None else int(config["eval"]["seed"])
+    if args.random_start:
+        config["eval"]["random_start"] = True
+    bots = None
+    if args.opponent:
+        if config["stage"] != "fixed_opponent":
+            raise PresetError(
+                f"--opponent replaces stage 2's bots; this run is stage {config['stage']!r}"
+            )
+        bots = _opponents(args.opponent)
+    if bots is not None:
+        # The critics saw the training race's cars; restore against that env's spaces.
+        train_like = make_eval_env(config)
+        try:
+            learner = restore_learner(config, ckpt, train_like)
+        finally:
+            train_like.close()
+    env = make_eval_env(config, video=args.video is not None, bots=bots)
+    try:
+        if bots is None:
+            learner = restore_learner(config, ckpt, env)
+        label = f"{config['name']}  {config['learner']['name']}  step {learner.global_step:,}"
+        result = run_evaluation(
+            learner,
+            env,
+            episodes,
+            seed,
+            str(config["env"]["observation"]),
+            video=args.video,
+            label=label,
+        )
+    finally:
+        env.close()
+    weight_sets = getattr(learner, "weight_sets", None)
+    robust = robust_returns(result, weight_sets) if weight_sets else {}
+    result.extra = {
+        "robust": robust,
+        "checkpoint": str(ckpt),
+        "config": str(cfg_path),
+        "global_step": int(learner.global_step),
+        "seed": seed,
+        "random_start": bool(config["eval"]["random_start"]),
+        "opponents": args.opponent or [],
+    }
+    out = args.json or (cfg_path.parent / "eval" / "eval.json")
+    result.write_json(out)
+    print(
+        f"{config['name']}: {episodes} episode(s), checkpoint {ckpt} (step {learner.global_step:,})"
+    )
+    print(result.table())
+    if robust:
+        print(robust_table(robust))
+    print(f"json: {out}")
+    if result.video:
+        print(f"video: {result.video} ({result.video_frames} frames)")
+    return 0
+
+
+# ---------------------------------------------------------------------- listings
+def cmd_presets(args: argparse.Namespace) -> int:
+    from racing.experiment.presets import PRESETS_DIR, load_preset, preset_names, summarize
+
+    names = preset_names()
+    width = max((len(n) for n in names), default=4)
+    print(f"presets in {PRESETS_DIR} (race train --preset NAME):")
+    for name in names:
+        cfg = load_preset(name)
+        print(f"  {name:<{width}}  {cfg['description']}")
+        print(f"  {'':<{width}}  {summarize(cfg)}")
+    return 0
+
+
+def cmd_tracks(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from racing.sim.track import get_track, shipped_track_names
+
+    names = shipped_track_names()
+    print(f"{'track':<16}{'length m':>10}{'width m':>9}{'waypoints':>11}  loop")
+    tracks = [get_track(n) for n in names]
+    for t in tracks:
+        width = float(np.mean(np.linalg.norm(t.inner - t.outer, axis=1)))
+        print(f"{t.name:<16}{t.length:>10.1f}{width:>9.2f}{len(t.center):>11}  {t.closed}")
+    if args.preview is not None:
+        import cv2
+
+        from racing.render.video import TopDownMap
+
+        tiles = []
+        for t in tracks:
+            tile = TopDownMap(t, size=360).base.copy()
+            cv2.putText(
+                tile,
+                t.name,
+                (8, 24),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.7,
+                (255, 255, 255),
+                2,
+                cv2.LINE_AA,
+            )
+            tiles.append(tile)
+        image = np.concatenate(tiles, axis=1)
+        args.preview.parent.mkdir(parents=True, exist_ok=True)
+        if not cv2.imwrite(str(args.preview), image):
+            raise RacingError(f"could not write {args.preview}")
+        print(f"preview: {args.preview} ({image.shape[1]}x{image.shape[0]})")
+    return 0
+
+
+COMMANDS = {"train": cmd_train, "eval": cmd_eval, "presets": cmd_presets, "tracks": cmd_tracks}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    if getattr(args, "threads", None) is not None:
+        if args.threads < 1:
+            parser.error(f"--threads must be >= 1, got {args.threads}")
+        import cv2
+        import torch
+
+        # The process is ours: torch and OpenCV (the camera's warps) share the cores.
+        torch.set_num_threads(args.threads)
+        cv2.setNumThreads(args.threads)
+    try:
+        return COMMANDS[args.command](args)
+    except (RacingError, ConfigError) as exc:  # the project's own errors: one line
+        # Only these: a ValueError from anywhere else is a bug and keeps its traceback.
+        print(
+            f"race: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+            file=sys.stderr,
+        )
+        return 2
+    except BrokenPipeError:
+        # The reader went away (`race presets | head`): stop quietly, as Unix tools do.
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,95 @@
+"""The envs of a resolved preset: training (vectorised or PettingZoo) and evaluation."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+
+from racing.envs.multicar_env import MultiCarRaceEnv
+from racing.envs.object_features import ObjectFeatures
+from racing.envs.race_env import RaceEnv
+from racing.envs.stages import make_env, make_parallel_env
+from racing.experiment.episode_stats import EpisodeStats, ParallelEpisodeStats
+from racing.experiment.presets import RUN_ENV_KEYS
+from racing.experiment.registry import LEARNERS
+from racing.sim.quiet import quiet_native_output
+from robust_marl.algos.ppo import make_vector_env
+
+
+def env_spec(
+    config: Mapping[str, Any],
+    *,
+    evaluation: bool = False,
+    video: bool = False,
+    bots: list[Any] | None = None,
+) -> tuple[str, dict[str, Any]]:
+    """(stage, env options) for a resolved config.
+
+    ``evaluation`` applies the ``[eval]`` limits, ``video`` adds the on-car camera
+    (observation "both") for the video inset, ``bots`` replaces the opponents.
+    Whether the stage is built as a Gymnasium or a PettingZoo env is the
+    learner's choice (:func:`build_env`).
+    """
+    stage = str(config["stage"])
+    opts: dict[str, Any] = {k: v for k, v in config["env"].items() if k not in RUN_ENV_KEYS}
+    opts["speed_range"] = tuple(opts["speed_range"])
+    if evaluation:
+        opts["max_steps"] = config["eval"]["max_steps"]
+        opts["random_start"] = config["eval"]["random_start"]
+    if video and opts["observation"] == "state":
+        opts["observation"] = "both"
+    if bots is not None:
+        opts["bots"] = bots
+    return stage, opts
+
+
+def build_env(config: Mapping[str, Any], stage: str, opts: dict[str, Any]) -> Any:
+    """The stage's env for the config's learner: a multi-agent learner always gets
+    the PettingZoo env (stages 0-2 as a one-learner race, see
+    :func:`racing.envs.stages.make_parallel_env`), a single-agent one the Gymnasium env."""
+    if LEARNERS[config["learner"]["name"]].multi_agent:
+        return make_parallel_env(stage, **opts)
+    return make_env(stage, **opts)
+
+
+def make_train_env(config: Mapping[str, Any], sink: list[dict[str, float]]) -> Any:
+    """The training env: a vector env of ``num_envs`` copies, or one ParallelEnv."""
+    entry = LEARNERS[config["learner"]["name"]]
+    stage, opts = env_spec(config)
+    if entry.multi_agent:
+        with quiet_native_output():
+            env = build_env(config, stage, opts)
+        assert isinstance(env, MultiCarRaceEnv)
+        return ParallelEpisodeStats(env, sink)
+
+    def one() -> gym.Env[Any, Any]:
+        env = make_env(stage, **opts)
+        assert isinstance(env, RaceEnv)
+        return EpisodeStats(with_object_features(config, env), sink)
+
+    with quiet_native_output():
+        return make_vector_env([one] * int(config["learner"]["num_envs"]))
+
+
+def make_eval_env(
+    config: Mapping[str, Any],
+    video: bool = False,
+    bots: list[Any] | None = None,
+    training: bool = False,
+) -> Any:
+    """The evaluation env of ``config``; ``training``: the one of the periodic
+    evaluations during training (``train.eval_random_start``)."""
+    stage, opts = env_spec(config, evaluation=True, video=video, bots=bots)
+    if training:
+        opts["random_start"] = bool(config["train"].get("eval_random_start", False))
+    with quiet_native_output():
+        env = build_env(config, stage, opts)
+    return env if isinstance(env, MultiCarRaceEnv) else with_object_features(config, env)
+
+
+def with_object_features(config: Mapping[str, Any], env: RaceEnv) -> Any:
+    """``env`` wrapped with :class:`ObjectFeatures` when the preset asks for them."""
+    k = int(config["env"].get("object_features", 0))
+    return ObjectFeatures(env, k) if k > 0 else env

@@ -1,0 +1,69 @@
+"""Wrappers that record every finished episode's DeepRacer metrics for the run log."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import gymnasium as gym
+
+from racing.envs.multicar_env import MultiCarRaceEnv
+
+
+class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
+    """Records each finished episode's DeepRacer metrics into a shared list."""
+
+    def __init__(self, env: gym.Env[Any, Any], sink: list[dict[str, float]]) -> None:
+        super().__init__(env)
+        self.sink = sink
+        self._ret = 0.0
+
+    def reset(self, **kwargs: Any) -> Any:
+        self._ret = 0.0
+        return self.env.reset(**kwargs)
+
+    def step(self, action: Any) -> Any:
+        obs, reward, term, trunc, info = self.env.step(action)
+        self._ret += float(reward)
+        if term or trunc:
+            self.sink.append(episode_record(info, self._ret))
+        return obs, reward, term, trunc, info
+
+
+class ParallelEpisodeStats:
+    """The same for a PettingZoo ParallelEnv; everything else is the wrapped env's.
+
+    An episode ends, for the MADDPG learner, when any agent is done; every
+    agent's metrics are recorded then.
+    """
+
+    def __init__(self, env: MultiCarRaceEnv, sink: list[dict[str, float]]) -> None:
+        self.env = env
+        self.sink = sink
+        self._ret: dict[str, float] = {}
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.env, name)
+
+    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        self._ret = dict.fromkeys(self.env.possible_agents, 0.0)
+        return self.env.reset(seed=seed, options=options)
+
+    def step(self, actions: dict[str, Any]) -> Any:
+        obs, rewards, terms, truncs, infos = self.env.step(actions)
+        for a, r in rewards.items():
+            self._ret[a] = self._ret.get(a, 0.0) + float(r)
+        if any(terms.values()) or any(truncs.values()):
+            for a in infos:
+                self.sink.append(episode_record(infos[a], self._ret.get(a, 0.0)))
+        return obs, rewards, terms, truncs, infos
+
+
+def episode_record(info: Mapping[str, Any], ret: float) -> dict[str, float]:
+    return {
+        "return": ret,
+        "completion_pct": float(info["completion_pct"]),
+        "lap_complete": float(info["episode_status"] == "lap_complete"),
+        "crashes": float(info["crash_count"]),
+        "offtrack": float(info["offtrack_count"]),
+    }

@@ -1,0 +1,55 @@
+"""Learners of a resolved preset: built fresh, or restored from a checkpoint."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from gymnasium import spaces
+
+from racing.envs.multicar_env import MultiCarRaceEnv
+from racing.experiment.presets import PresetError
+from racing.experiment.registry import LEARNERS, LearnerEntry
+
+
+def build_learner(entry: LearnerEntry, config: Mapping[str, Any], env: Any) -> Any:
+    fields = {k: v for k, v in config["learner"].items() if k not in ("name", "num_envs")}
+    try:
+        cfg = entry.make_config(fields, int(config["seed"]))
+    except (ValueError, TypeError) as exc:
+        raise PresetError(f"learner: {str(exc).splitlines()[0]}") from exc
+    return entry.build(env, cfg, int(config["learner"].get("num_envs", 1)))
+
+
+def policy_space(space: spaces.Space[Any], kind: str) -> spaces.Space[Any]:
+    """The part of an observation space a policy trained on ``kind`` observations reads."""
+    if isinstance(space, spaces.Dict) and kind in space.spaces:
+        return space.spaces[kind]
+    return space
+
+
+class PolicySpaces:
+    """A ParallelEnv's agents and spaces as the policy sees them (a "both" video env
+    shows the policy only its ``kind`` part)."""
+
+    def __init__(self, env: MultiCarRaceEnv, kind: str) -> None:
+        self.env = env
+        self.kind = kind
+        self.possible_agents = list(env.possible_agents)
+        self.state_space = env.state_space
+
+    def observation_space(self, agent: str) -> spaces.Space[Any]:
+        return policy_space(self.env.observation_space(agent), self.kind)
+
+    def action_space(self, agent: str) -> spaces.Space[Any]:
+        return self.env.action_space(agent)
+
+
+def restore_learner(config: Mapping[str, Any], checkpoint: Path, env: Any) -> Any:
+    """A learner from a checkpoint, for acting on ``env`` (a single eval env)."""
+    entry = LEARNERS[config["learner"]["name"]]
+    kind = str(config["env"]["observation"])
+    if entry.multi_agent:
+        return entry.restore(checkpoint, PolicySpaces(env, kind))
+    return entry.restore(checkpoint, (policy_space(env.observation_space, kind), env.action_space))

@@ -1,0 +1,444 @@
+"""Training presets: TOML files that say everything a run needs.
+
+A preset has five parts (all optional except what differs from the defaults
+below)::
+
+    name = "stage1_object_avoidance"
+    description = "..."
+    stage = "object_avoidance"        # time_trial | object_avoidance | fixed_opponent | multicar
+    seed = 0
+
+    [env]                             # keyword arguments of racing.make_env
+    track = "reinvent2018"
+    observation = "state"             # camera | state | both
+    reward = "terms"                  # a built-in name, a reward .py file, or [env.reward] weights
+    obstacles = { placement = "explicit", positions = [[25.0, "inner"], [60.0, "outer"]] }
+
+    [learner]                         # name, num_envs, then the learner's hyper-parameters
+    name = "ppo"
+    num_envs = 4
+    num_steps = 256
+
+    [train]                           # budget and how often to log / evaluate / checkpoint
+    total_steps = 60_000
+
+    [eval]                            # evaluation episodes
+    episodes = 3
+
+:func:`load_preset` reads a preset by name (``presets/NAME.toml``) or path,
+applies ``--set key=value`` overrides, checks every key and type against the
+schema, and returns the resolved config (a plain dict, every learner
+hyper-parameter filled in). Any problem raises :class:`PresetError` with one
+line naming the key and the closest valid name. :func:`dump_toml` writes a
+resolved config back as TOML, which is itself a valid preset.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import math
+import tomllib
+import typing
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from racing.drivers.bots import LaneBotConfig
+from racing.envs.spec import MultiCarSpec, RaceSpec
+from racing.envs.stages import STAGES
+from racing.errors import RacingError
+from racing.experiment.registry import LEARNERS
+from racing.experiment.schema import (
+    AnyOf,
+    Choice,
+    ListOf,
+    PresetError,
+    Scalar,
+    Spec,
+    Table,
+    dataclass_table,
+    spec_for_hint,
+    suggestion,
+)
+from racing.rewards.terms import BUILTIN_FUNCTIONS, TERM_NAMES
+from racing.sensing.camera_config import CameraConfig
+from racing.sim.obstacles import ObstacleConfig
+from racing.sim.track import shipped_track_names
+
+_ENV_HINTS = typing.get_type_hints(MultiCarSpec)
+PRESETS_DIR = Path(__file__).resolve().parents[2] / "presets"
+
+#: Where a preset's [env] differs from the env's own defaults (RaceSpec): training
+#: presets learn from the state vector and name their reward "terms" (the default
+#: term weights), while a bare env shows its camera.
+PRESET_ENV_OVERRIDES: dict[str, Any] = {"observation": "state", "reward": "terms"}
+#: The [env] keys every resolved config (config.toml) spells out, valued from RaceSpec.
+RESOLVED_ENV_KEYS = ("track", "observation", "action_space", "speed_range", "reward",
+                     "frame_stack", "max_steps", "laps")  # fmt: skip
+#: [env] keys the run builder handles itself (not env options).
+RUN_ENV_KEYS: dict[str, Spec] = {"object_features": Scalar(int)}
+
+
+def _toml_default(value: Any) -> Any:
+    return list(value) if isinstance(value, tuple) else value
+
+
+DEFAULTS: dict[str, Any] = {
+    "name": "",
+    "description": "",
+    "stage": "time_trial",
+    "seed": 0,
+    "env": {
+        k: PRESET_ENV_OVERRIDES.get(k, _toml_default(getattr(RaceSpec, k)))
+        for k in RESOLVED_ENV_KEYS
+    },
+    "learner": {"name": "ppo", "num_envs": 4},
+    "train": {
+        "total_steps": 100_000,
+        "log_every": 2048,
+        "eval_every": 20_000,
+        "checkpoint_every": 10_000,
+        "eval_episodes": 2,
+        # Training-time evaluations start at the line, as `race eval` does; from a fixed
+        # start a deterministic policy drives the same episode every time, so with
+        # eval_random_start = true the episodes start at seeded random poses instead.
+        "eval_random_start": False,
+    },
+    "eval": {"episodes": 3, "seed": 10_000, "max_steps": 2000, "random_start": False},
+}
+
+_REWARD_WEIGHTS = Table({t: Scalar(float) for t in TERM_NAMES})
+#: The preset (TOML) form of the env options whose Python type is richer than TOML's.
+_ENV_VALUE_SPECS: dict[str, Spec] = {
+    "track": Scalar(str),
+    "action_space": AnyOf(Choice(["continuous", "discrete"]), ListOf(ListOf(Scalar(float), 2))),
+    "speed_range": ListOf(Scalar(float), 2),
+    "reward": AnyOf(Scalar(str), _REWARD_WEIGHTS),
+    "camera": dataclass_table(CameraConfig),
+    "obstacles": AnyOf(Scalar(int), dataclass_table(ObstacleConfig)),
+    "bots": ListOf(dataclass_table(LaneBotConfig)),
+    "start_slots": ListOf(Scalar(int)),
+}
+#: The [env] table: every field of MultiCarSpec (RaceSpec plus the grid), typed from
+#: its hints where TOML can say them, plus the run builder's own keys.
+ENV_SCHEMA = Table(
+    {
+        **{
+            f.name: _ENV_VALUE_SPECS.get(f.name) or spec_for_hint(_ENV_HINTS[f.name])
+            for f in dataclasses.fields(MultiCarSpec)
+        },
+        **RUN_ENV_KEYS,
+    }
+)
+TRAIN_SCHEMA = Table(
+    {
+        "total_steps": Scalar(int),
+        "log_every": Scalar(int),
+        "eval_every": Scalar(int),
+        "checkpoint_every": Scalar(int),
+        "eval_episodes": Scalar(int),
+        "eval_random_start": Scalar(bool),
+    }
+)
+EVAL_SCHEMA = Table(
+    {
+        "episodes": Scalar(int),
+        "seed": Scalar(int),
+        "max_steps": Scalar(int),
+        "random_start": Scalar(bool),
+    }
+)
+
+
+def learner_schema(name: str) -> Table:
+    """``name``, ``num_envs`` and every hyper-parameter of learner ``name`` but its seed."""
+    entry = LEARNERS[name]
+    fields: dict[str, Spec] = {"name": Choice(sorted(LEARNERS)), "num_envs": Scalar(int)}
+    fields.update(dataclass_table(entry.config_cls, exclude=("seed",)).fields)
+    return Table(fields)
+
+
+def top_schema(learner: str) -> Table:
+    return Table(
+        {
+            "name": Scalar(str),
+            "description": Scalar(str),
+            "stage": Choice(list(STAGES)),
+            "seed": Scalar(int),
+            "env": ENV_SCHEMA,
+            "learner": learner_schema(learner),
+            "train": TRAIN_SCHEMA,
+            "eval": EVAL_SCHEMA,
+        }
+    )
+
+
+# ---------------------------------------------------------------------- files
+def preset_names() -> list[str]:
+    """Names of the shipped presets (``presets/*.toml``)."""
+    return sorted(p.stem for p in PRESETS_DIR.glob("*.toml"))
+
+
+def preset_path(name_or_path: str | Path) -> Path:
+    """The file of a shipped preset name, or the given path; missing -> PresetError."""
+    text = str(name_or_path)
+    if text.endswith(".toml") or "/" in text or Path(text).is_file():
+        path = Path(text)
+        if not path.is_file():
+            raise PresetError(f"preset file {text!r} not found")
+        return path
+    path = PRESETS_DIR / f"{text}.toml"
+    if not path.is_file():
+        raise PresetError(f"unknown preset {text!r}{suggestion(text, preset_names())}")
+    return path
+
+
+def read_toml(path: Path) -> dict[str, Any]:
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except tomllib.TOMLDecodeError as exc:
+        raise PresetError(f"{path}: not valid TOML ({exc})") from exc
+    except OSError as exc:
+        raise PresetError(f"{path}: cannot read ({exc.strerror})") from exc
+
+
+# ---------------------------------------------------------------------- overrides
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``"env.track=oval"`` -> (["env", "track"], "oval"); the value is read as a TOML
+    value (numbers, booleans, arrays, inline tables) and otherwise taken as a string."""
+    if "=" not in text:
+        raise PresetError(f"--set {text!r}: expected KEY=VALUE, for example env.track=oval")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    parts = key.split(".")
+    if not key or any(not p for p in parts):
+        raise PresetError(f"--set {text!r}: bad key {key!r}")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()
+    return parts, value
+
+
+def nest(parts: Sequence[str], value: Any) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    cur = out
+    for p in parts[:-1]:
+        cur = cur.setdefault(p, {})
+    cur[parts[-1]] = value
+    return out
+
+
+def deep_merge(base: Mapping[str, Any], extra: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` updated by ``extra``; tables merge, everything else is replaced."""
+    out = copy.deepcopy(dict(base))
+    for k, v in extra.items():
+        if isinstance(v, Mapping) and isinstance(out.get(k), Mapping):
+            out[k] = deep_merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+# ---------------------------------------------------------------------- resolution
+def _learner_name(*layers: Mapping[str, Any]) -> str:
+    name = "ppo"
+    for layer in layers:
+        value = layer.get("learner", {})
+        if isinstance(value, Mapping) and isinstance(value.get("name"), str):
+            name = value["name"]
+    return name
+
+
+def load_preset(
+    name_or_path: str | Path,
+    overrides: Sequence[str] = (),
+    seed: int | None = None,
+) -> dict[str, Any]:
+    """The resolved, validated config of a preset plus ``--set`` overrides and seed."""
+    path = preset_path(name_or_path)
+    raw = read_toml(path)
+    sets = [(text, parse_override(text)) for text in overrides]
+    layers = [raw] + [nest(parts, value) for _, (parts, value) in sets]
+    learner = _learner_name(DEFAULTS, *layers)
+    if learner not in LEARNERS:
+        src = str(path) if _learner_name(raw) == learner else "--set"
+        raise PresetError(
+            f"{src}: learner.name = {learner!r} is not valid{suggestion(learner, sorted(LEARNERS))}"
+        )
+    schema = top_schema(learner)
+    merged = schema.check(raw, "", str(path))
+    for text, (parts, value) in sets:
+        merged = deep_merge(merged, schema.check(nest(parts, value), "", f"--set {text}"))
+    if seed is not None:
+        merged["seed"] = seed
+    config = deep_merge(DEFAULTS, merged)
+    if not config["name"]:
+        config["name"] = path.stem
+    entry = LEARNERS[learner]
+    fields = deep_merge(entry.config_fields(), _learner_fields(config["learner"]))
+    if entry.complete is not None:
+        try:
+            fields = entry.complete(fields, config["env"])
+        except ValueError as exc:
+            raise PresetError(f"{path}: {str(exc).splitlines()[0]}") from exc
+    head: dict[str, Any] = {"name": learner}
+    if not entry.multi_agent:
+        head["num_envs"] = config["learner"].get("num_envs", 4)
+    elif "num_envs" in config["learner"] and "num_envs" in raw.get("learner", {}):
+        raise PresetError(f"{path}: learner.num_envs is only for single-car learners (PPO)")
+    config["learner"] = {**head, **fields}
+    check_config(config, path)
+    return config
+
+
+def _learner_fields(table: Mapping[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in table.items() if k not in ("name", "num_envs")}
+
+
+def _resolve_reward(reward: Any, base: Path, source: str) -> Any:
+    if not isinstance(reward, str) or reward == "terms" or reward in BUILTIN_FUNCTIONS:
+        return reward
+    if reward.endswith(".py") or "/" in reward:
+        for candidate in (base / reward, Path(reward)):
+            if candidate.is_file():
+                return str(candidate.resolve())
+        raise PresetError(f"{source}: env.reward: reward file {reward!r} not found")
+    options = ["terms", *BUILTIN_FUNCTIONS]
+    raise PresetError(
+        f"{source}: env.reward = {reward!r} is not a built-in reward or a .py file{suggestion(reward, options)}"
+    )
+
+
+def check_config(config: dict[str, Any], path: Path) -> None:
+    """Checks across keys (stage vs options, files, learner vs env, value ranges)."""
+    src = str(path)
+    env = config["env"]
+    stage = config["stage"]
+    track = env["track"]
+    if track not in shipped_track_names():
+        track_file = path.parent / track
+        if track.endswith(".npy") and (track_file.is_file() or Path(track).is_file()):
+            env["track"] = str(
+                track_file.resolve() if track_file.is_file() else Path(track).resolve()
+            )
+        else:
+            raise PresetError(
+                f"{src}: env.track = {track!r} is not a shipped track or a .npy file"
+                f"{suggestion(track, shipped_track_names())}"
+            )
+    env["reward"] = _resolve_reward(env["reward"], path.parent, src)
+    if "num_cars" in env and stage != "multicar":
+        raise PresetError(f"{src}: env.num_cars is only for stage 'multicar' (stage is {stage!r})")
+    for key in ("grid_spacing", "start_slots"):
+        if key in env and stage not in ("multicar", "fixed_opponent"):
+            raise PresetError(f"{src}: env.{key} is only for races (stage is {stage!r})")
+    if stage == "time_trial" and (env.get("obstacles") or env.get("bots")):
+        raise PresetError(
+            f"{src}: stage 'time_trial' has no env.obstacles or env.bots; "
+            "use stage 'object_avoidance' or 'fixed_opponent'"
+        )
+    entry = LEARNERS[config["learner"]["name"]]
+    if env.get("object_features", 0) and (
+        entry.multi_agent or env["observation"] == "camera" or env["object_features"] < 0
+    ):
+        raise PresetError(
+            f"{src}: env.object_features needs a single-car learner on 'state' or 'both' "
+            "observations and a count >= 0"
+        )
+    if stage == "multicar" and not entry.multi_agent:
+        raise PresetError(
+            f"{src}: learner {entry.name!r} trains one car; stage 'multicar' needs a multi-agent "
+            f"learner ({', '.join(n for n, e in LEARNERS.items() if e.multi_agent)})"
+        )
+    if env["action_space"] != "continuous":
+        raise PresetError(
+            f"{src}: env.action_space: learner {entry.name!r} needs 'continuous' actions"
+        )
+    positive = {
+        "env.max_steps": env["max_steps"],
+        "env.laps": env["laps"],
+        "env.frame_stack": env["frame_stack"],
+        "learner.num_envs": config["learner"].get("num_envs", 1),
+        "train.log_every": config["train"]["log_every"],
+        "train.eval_episodes": config["train"]["eval_episodes"],
+        "eval.episodes": config["eval"]["episodes"],
+        "eval.max_steps": config["eval"]["max_steps"],
+    }
+    for key, value in positive.items():
+        if value < 1:
+            raise PresetError(f"{src}: {key} must be >= 1, got {value}")
+    for key in ("total_steps", "eval_every", "checkpoint_every"):
+        if config["train"][key] < 0:
+            raise PresetError(f"{src}: train.{key} must be >= 0, got {config['train'][key]}")
+    # The option dataclasses check their own values; report them as preset errors.
+    checks: list[tuple[str, Any]] = [
+        ("learner", lambda: entry.make_config(_learner_fields(config["learner"]), config["seed"])),
+        ("env.camera", lambda: CameraConfig(**_tuples(env.get("camera", {})))),
+    ]
+    if isinstance(env.get("obstacles"), Mapping):
+        checks.append(("env.obstacles", lambda: ObstacleConfig(**_tuples(env["obstacles"]))))
+    for k, bot in enumerate(env.get("bots", [])):
+        checks.append((f"env.bots[{k}]", lambda b=bot: LaneBotConfig(**_tuples(b))))
+    for key, build in checks:
+        try:
+            build()
+        except (ValueError, TypeError) as exc:
+            raise PresetError(f"{src}: {key}: {str(exc).splitlines()[0]}") from exc
+
+
+def _tuples(d: Mapping[str, Any]) -> dict[str, Any]:
+    return {
+        k: tuple(tuple(x) if isinstance(x, list) else x for x in v) if isinstance(v, list) else v
+        for k, v in d.items()
+    }
+
+
+# ---------------------------------------------------------------------- TOML out
+def _toml_key(k: str) -> str:
+    return k if k.replace("_", "").replace("-", "").isalnum() else '"' + k.replace('"', '\\"') + '"'
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        if not math.isfinite(v):
+            raise RacingError(f"TOML cannot hold {v}")
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    if isinstance(v, Mapping):
+        return "{ " + ", ".join(f"{_toml_key(k)} = {_toml_value(x)}" for k, x in v.items()) + " }"
+    raise RacingError(f"TOML cannot hold a {type(v).__name__}")
+
+
+def dump_toml(config: Mapping[str, Any]) -> str:
+    """TOML text for a config of scalars, arrays and tables (two levels of sections)."""
+    lines: list[str] = []
+    tables = {k: v for k, v in config.items() if isinstance(v, Mapping)}
+    for k, v in config.items():
+        if not isinstance(v, Mapping) and v is not None:
+            lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+    for name, table in tables.items():
+        lines.append("")
+        lines.append(f"[{_toml_key(name)}]")
+        for k, v in table.items():
+            if v is not None:
+                lines.append(f"{_toml_key(k)} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def summarize(config: Mapping[str, Any]) -> str:
+    """One line about a resolved preset, for ``race presets``."""
+    env = config["env"]
+    return (
+        f"stage {config['stage']}, {config['learner']['name']}, track {Path(str(env['track'])).stem}, "
+        f"{env['observation']} obs, {config['train']['total_steps']:,} steps"
+    )

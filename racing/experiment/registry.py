@@ -1,0 +1,181 @@
+"""The learners a preset can name, and how to build, restore and query each.
+
+One :class:`LearnerEntry` per learner. The CLI never branches on a learner's
+name: it asks the entry whether the learner wants a Gymnasium vector env
+(``multi_agent=False``: one env per ``num_envs``) or a PettingZoo
+``ParallelEnv`` (``multi_agent=True``), builds it with :meth:`LearnerEntry.build`,
+and loads checkpoints with :meth:`LearnerEntry.restore`. A new learner (the
+robust MADDPG of issue 5 is one) is one more entry in :data:`LEARNERS`; its
+optional ``complete`` hook fills config fields that follow from the env (the
+robust learner's reward terms and nominal weights come from the preset's reward).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from racing.errors import RacingError
+from racing.rewards.terms import TERM_NAMES, make_reward_spec
+from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.algos.ppo import PPO, PPOConfig
+from robust_marl.common.checkpoint import config_to_dict, load_checkpoint, load_module_state
+from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
+
+PathLike = str | os.PathLike[str]
+
+
+@dataclass(frozen=True)
+class LearnerEntry:
+    """How the CLI drives one learner.
+
+    ``build(env, config, num_envs)`` makes a fresh learner for the training env;
+    ``restore(path, env_spaces)`` rebuilds one from a checkpoint (config from the
+    file) for evaluation; ``warm_start(learner, path)`` copies matching network
+    weights from another run's checkpoint (``--init-from``) and returns the names
+    of the modules it loaded.
+    """
+
+    name: str
+    config_cls: Any
+    multi_agent: bool
+    kind: str
+    build: Callable[[Any, Any, int], Any]
+    restore: Callable[[PathLike, Any], Any]
+    warm_start: Callable[[Any, PathLike], list[str]]
+    description: str = ""
+    complete: Callable[[dict[str, Any], Mapping[str, Any]], dict[str, Any]] | None = None
+
+    def make_config(self, fields: Mapping[str, Any], seed: int) -> Any:
+        """The learner's config dataclass from a preset's learner table (``name`` and
+        ``num_envs`` removed); its own checks raise ``ValueError``."""
+        return self.config_cls.from_dict({**fields, "seed": seed})
+
+    def config_fields(self) -> dict[str, Any]:
+        """Every hyper-parameter with its default (for the resolved config)."""
+        # From the field defaults, not an instance: a config may refuse to exist
+        # with its defaults alone (the robust one needs reward term names).
+        out: dict[str, Any] = {}
+        for f in dataclasses.fields(self.config_cls):
+            if f.name == "seed":
+                continue
+            if f.default is not dataclasses.MISSING:
+                value = f.default
+            elif f.default_factory is not dataclasses.MISSING:
+                value = f.default_factory()
+            else:
+                continue
+            out[f.name] = config_to_dict(value) if dataclasses.is_dataclass(value) else value
+        return config_to_dict(out)
+
+
+def _restore_ppo(path: PathLike, env: Any) -> PPO:
+    # PPO's checkpoint records the width of its training vector env; evaluation
+    # uses one env, so build the learner from the spaces with the saved width.
+    data = load_checkpoint(path, PPO.kind)
+    cfg = PPOConfig.from_dict(data["config"])
+    num_envs = int(data["signature"]["num_envs"])
+    obs_space, act_space = env
+    learner = PPO(obs_space, act_space, num_envs, cfg)
+    learner.load(path)
+    return learner
+
+
+def _warm_start_ppo(learner: PPO, path: PathLike) -> list[str]:
+    data = load_checkpoint(path, PPO.kind)
+    load_module_state(path, "net", learner.net, data["state"]["net"])
+    return ["net"]
+
+
+def _restore_parallel(cls: Any, config_cls: Any) -> Callable[[PathLike, Any], Any]:
+    """Restore for MADDPG-like learners: ``cls.from_env(env, config)`` then ``load``."""
+
+    def restore(path: PathLike, env: Any) -> Any:
+        data = load_checkpoint(path, cls.kind)
+        learner = cls.from_env(env, config_cls.from_dict(data["config"]))
+        learner.load(path)
+        return learner
+
+    return restore
+
+
+MADDPG_FAMILY = ("MADDPG", "RobustMADDPG")
+
+
+def _warm_start_modules(learner: Any, path: PathLike) -> list[str]:
+    """Load every actor / critic (and target, nature) of the checkpoint that the learner
+    has too; MADDPG and robust MADDPG checkpoints warm-start each other."""
+    data = load_checkpoint(path)
+    if data.get("kind") not in MADDPG_FAMILY:
+        raise RacingError(
+            f"{path}: a {data.get('kind')} checkpoint cannot warm-start {learner.kind}"
+        )
+    modules = learner._modules()
+    loaded = []
+    for name, sd in data["state"]["modules"].items():
+        if name in modules:
+            load_module_state(path, name, modules[name], sd)
+            loaded.append(name)
+    if not loaded:
+        raise RacingError(f"{path}: no module in common with this learner ({sorted(modules)})")
+    return loaded
+
+
+def _complete_robust(fields: dict[str, Any], env: Mapping[str, Any]) -> dict[str, Any]:
+    """The robust learner's reward model defaults to the env's: every term, and the
+    preset's own reward as the nominal weighting."""
+    out = dict(fields)
+    if not out.get("term_names"):
+        out["term_names"] = list(TERM_NAMES)
+    if not out.get("nominal_weights"):
+        spec = make_reward_spec(env.get("reward"))
+        out["nominal_weights"] = {k: float(v) for k, v in spec.weights.items()}
+    return out
+
+
+LEARNERS: dict[str, LearnerEntry] = {
+    "ppo": LearnerEntry(
+        "ppo",
+        PPOConfig,
+        multi_agent=False,
+        kind=PPO.kind,
+        build=lambda env, cfg, _n: PPO.from_env(env, cfg),
+        restore=_restore_ppo,
+        warm_start=_warm_start_ppo,
+        description="PPO (clipped, GAE) on a Gymnasium vector env: stages 0 and 1 (and 2)",
+    ),
+    "maddpg": LearnerEntry(
+        "maddpg",
+        MADDPGConfig,
+        multi_agent=True,
+        kind=MADDPG.kind,
+        build=lambda env, cfg, _n: MADDPG.from_env(env, cfg),
+        restore=_restore_parallel(MADDPG, MADDPGConfig),
+        warm_start=_warm_start_modules,
+        description="MADDPG (centralised critics) on the PettingZoo env: stages 2 and 3",
+    ),
+    "robust_maddpg": LearnerEntry(
+        "robust_maddpg",
+        RobustMADDPGConfig,
+        multi_agent=True,
+        kind=RobustMADDPG.kind,
+        build=lambda env, cfg, _n: RobustMADDPG.from_env(env, cfg),
+        restore=_restore_parallel(RobustMADDPG, RobustMADDPGConfig),
+        warm_start=_warm_start_modules,
+        description="robust MADDPG: nature agents pick the worst reward weighting in a set",
+        complete=_complete_robust,
+    ),
+}
+
+
+def learner_entry(name: str) -> LearnerEntry:
+    if name not in LEARNERS:
+        raise RacingError(f"unknown learner {name!r}; learners: {sorted(LEARNERS)}")
+    return LEARNERS[name]
+
+
+def config_field_names(entry: LearnerEntry) -> list[str]:
+    return [f.name for f in dataclasses.fields(entry.config_cls) if f.name != "seed"]

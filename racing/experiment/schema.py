@@ -1,0 +1,239 @@
+"""A small typed schema for nested TOML tables, with one-line errors.
+
+A preset is checked against a tree of :class:`Spec` objects. Every problem
+raises :class:`PresetError` with one line that names the source (file or
+``--set`` argument), the dotted key, and, for an unknown key or choice, the
+closest valid name (``difflib``). Specs for the option dataclasses of the
+simulator and the learners (``CameraConfig``, ``PPOConfig``, ...) are derived
+from their type hints, so a new field there is a valid preset key at once.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import types
+import typing
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from racing.errors import RacingError
+
+
+class PresetError(RacingError):
+    """A bad preset or override; the message is one line."""
+
+
+def closest(word: str, options: Sequence[str]) -> str | None:
+    """The option most like ``word``, or None when nothing is close."""
+    hits = difflib.get_close_matches(word, list(options), n=1, cutoff=0.5)
+    return hits[0] if hits else None
+
+
+def suggestion(word: str, options: Sequence[str]) -> str:
+    """'; did you mean X?' or '; valid: a, b, c' for an error message."""
+    best = closest(word, options)
+    if best is not None:
+        return f"; did you mean {best!r}?"
+    return f"; valid: {', '.join(sorted(options))}" if options else ""
+
+
+def describe_value(value: Any) -> str:
+    kind = {bool: "boolean", int: "integer", float: "float", str: "string"}.get(type(value))
+    if kind is None:
+        kind = (
+            "table"
+            if isinstance(value, Mapping)
+            else "array"
+            if isinstance(value, list)
+            else type(value).__name__
+        )
+    text = repr(value)
+    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
+
+
+class Spec:
+    """Checks one value; returns it normalised (ints accepted as floats, ...)."""
+
+    name = "value"
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        raise NotImplementedError
+
+    def fail(self, value: Any, key: str, source: str) -> PresetError:
+        return PresetError(f"{source}: {key} must be {self.name}, got {describe_value(value)}")
+
+
+class Scalar(Spec):
+    """int, float, bool or str (a bool is never an int here, an int is a valid float)."""
+
+    def __init__(self, kind: type) -> None:
+        self.kind = kind
+        self.name = {int: "an integer", float: "a number", bool: "true or false", str: "a string"}[
+            kind
+        ]
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        if self.kind is float and isinstance(value, int | float) and not isinstance(value, bool):
+            return float(value)
+        if self.kind is int and isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if self.kind in (bool, str) and isinstance(value, self.kind):
+            return value
+        raise self.fail(value, key, source)
+
+
+class Choice(Spec):
+    """One of a few strings."""
+
+    def __init__(self, options: Sequence[str]) -> None:
+        self.options = tuple(options)
+        self.name = "one of " + ", ".join(repr(o) for o in self.options)
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        if not isinstance(value, str):
+            raise self.fail(value, key, source)
+        if value not in self.options:
+            raise PresetError(
+                f"{source}: {key} = {value!r} is not valid{suggestion(value, self.options)}"
+            )
+        return value
+
+
+class ListOf(Spec):
+    """An array of items of one spec, optionally of a fixed length."""
+
+    def __init__(self, item: Spec, length: int | None = None) -> None:
+        self.item = item
+        self.length = length
+        size = f"{length} " if length is not None else ""
+        self.name = f"an array of {size}{item.name.removeprefix('an ').removeprefix('a ')}s"
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        if not isinstance(value, list | tuple):
+            raise self.fail(value, key, source)
+        if self.length is not None and len(value) != self.length:
+            raise PresetError(
+                f"{source}: {key} needs {self.length} entries, got {len(value)}: {list(value)!r}"
+            )
+        return [self.item.check(v, f"{key}[{i}]", source) for i, v in enumerate(value)]
+
+
+class TupleOf(Spec):
+    """A fixed-length array with one spec per position."""
+
+    def __init__(self, items: Sequence[Spec]) -> None:
+        self.items = tuple(items)
+        self.name = "an array [" + ", ".join(i.name for i in self.items) + "]"
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        if not isinstance(value, list | tuple) or len(value) != len(self.items):
+            raise self.fail(value, key, source)
+        return [
+            s.check(v, f"{key}[{i}]", source)
+            for i, (s, v) in enumerate(zip(self.items, value, strict=True))
+        ]
+
+
+class AnyOf(Spec):
+    """The first of several specs that accepts the value."""
+
+    def __init__(self, *options: Spec) -> None:
+        self.options = options
+        self.name = " or ".join(o.name for o in options)
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        for opt in self.options:
+            # A table's own key errors are more useful than "must be a or b".
+            if isinstance(opt, Table) and isinstance(value, Mapping):
+                return opt.check(value, key, source)
+            try:
+                return opt.check(value, key, source)
+            except PresetError:
+                continue
+        raise self.fail(value, key, source)
+
+
+class Table(Spec):
+    """A table with known keys; an unknown key names the closest valid one."""
+
+    name = "a table"
+
+    def __init__(self, fields: Mapping[str, Spec], doc: Mapping[str, str] | None = None) -> None:
+        self.fields = dict(fields)
+        self.doc = dict(doc or {})
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        if not isinstance(value, Mapping):
+            raise self.fail(value, key, source)
+        out: dict[str, Any] = {}
+        prefix = f"{key}." if key else ""
+        for k, v in value.items():
+            if k not in self.fields:
+                valid = [f"{prefix}{f}" for f in self.fields]
+                raise PresetError(
+                    f"{source}: unknown key {prefix + k!r}{suggestion(prefix + k, valid)}"
+                )
+            out[k] = self.fields[k].check(v, prefix + k, source)
+        return out
+
+
+class AnyValue(Spec):
+    """Anything TOML can hold (checked later by the option's own code)."""
+
+    name = "a value"
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        return value
+
+
+class MapOf(Spec):
+    """A table with free keys and values of one spec."""
+
+    def __init__(self, value: Spec) -> None:
+        self.value = value
+        self.name = "a table"
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        if not isinstance(value, Mapping):
+            raise self.fail(value, key, source)
+        return {str(k): self.value.check(v, f"{key}.{k}", source) for k, v in value.items()}
+
+
+def spec_for_hint(hint: Any) -> Spec:
+    """The spec of a value whose Python type hint is ``hint`` (a TypeError when none fits)."""
+    origin = typing.get_origin(hint)
+    args = typing.get_args(hint)
+    if hint is Any:
+        return AnyValue()
+    if origin in (dict, Mapping):
+        return MapOf(spec_for_hint(args[1]) if args else AnyValue())
+    if hint in (int, float, bool, str):
+        return Scalar(hint)
+    if origin is typing.Literal:
+        return Choice([str(a) for a in args])
+    if origin in (typing.Union, types.UnionType):
+        real = [a for a in args if a is not type(None)]
+        specs = [spec_for_hint(a) for a in real]
+        return specs[0] if len(specs) == 1 else AnyOf(*specs)
+    if origin in (tuple, list, Sequence):
+        if (len(args) == 2 and args[1] is Ellipsis) or origin is not tuple:
+            return ListOf(spec_for_hint(args[0]))
+        if len(set(args)) == 1:
+            return ListOf(spec_for_hint(args[0]), length=len(args))
+        return TupleOf([spec_for_hint(a) for a in args])
+    if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        return dataclass_table(hint)
+    raise TypeError(f"no preset spec for type {hint!r}")
+
+
+def dataclass_table(cls: type, exclude: Sequence[str] = ()) -> Table:
+    """A Table whose keys are the fields of dataclass ``cls`` (typed from its hints)."""
+    hints = typing.get_type_hints(cls)
+    return Table(
+        {
+            f.name: spec_for_hint(hints[f.name])
+            for f in dataclasses.fields(cls)
+            if f.name not in exclude
+        }
+    )

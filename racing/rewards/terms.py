@@ -1,0 +1,296 @@
+"""Rewards: DeepRacer-style reward functions and named reward-term vectors.
+
+Every step the env computes a vector of named reward *terms* (see
+:data:`TERM_NAMES`) for each car; the reward is always a weighting of those
+terms, ``reward = sum(weights[k] * terms[k])``. A plain DeepRacer
+``reward_function(params)`` enters as the term ``"function"`` with weight 1, so
+the same rule covers built-in term weightings, built-in reward functions and a
+user's own reward file. The robust learner builds its uncertainty sets from
+these same terms, which is why the reward is never anything but their weighting.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from racing.errors import RacingError
+
+RewardFunction = Callable[[dict[str, Any]], float]
+
+# Reward terms, per car and per step:
+#   progress   lap progress gained this step, in percent points (a full lap sums to 100)
+#   speed      commanded speed / max speed, in [0, 1]
+#   center     1 at the centre line, 0 at a border or beyond
+#   heading    cosine of the angle between the car and the track direction
+#   offtrack   1 on the step the car leaves the track
+#   crash      1 on a step with a contact with a box or another car
+#   overtake   cars passed minus cars that passed us this step (races)
+#   lap        1 on the step a lap is completed
+#   proximity  closeness to the nearest object, 1 - d / 1 m, clipped to [0, 1]
+#   step       1 every step (a negative weight is a time penalty)
+#   function   the value of a DeepRacer reward_function(params), when one is configured
+TERM_NAMES: tuple[str, ...] = (
+    "progress",
+    "speed",
+    "center",
+    "heading",
+    "offtrack",
+    "crash",
+    "overtake",
+    "lap",
+    "proximity",
+    "step",
+    "function",
+)
+
+DEFAULT_WEIGHTS: dict[str, float] = {
+    "progress": 1.0,
+    "center": 0.05,
+    "offtrack": -10.0,
+    "crash": -10.0,
+    "lap": 10.0,
+}
+
+
+class RewardFunctionError(RacingError):
+    """A reward function could not be loaded, raised, or returned a non-finite value."""
+
+
+def load_reward_file(path: str | Path) -> RewardFunction:
+    """Load ``reward_function`` from a DeepRacer reward file, unchanged."""
+    p = Path(path)
+    if not p.is_file():
+        raise RewardFunctionError(f"{p}: reward file not found")
+    spec = importlib.util.spec_from_file_location(f"_reward_{p.stem}", p)
+    if spec is None or spec.loader is None:
+        raise RewardFunctionError(f"{p}: not a Python file")
+    module = importlib.util.module_from_spec(spec)
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # a user's file may raise anything at import
+        raise RewardFunctionError(f"{p}: importing failed: {type(exc).__name__}: {exc}") from exc
+    fn = getattr(module, "reward_function", None)
+    if not callable(fn):
+        raise RewardFunctionError(f"{p}: defines no reward_function(params)")
+    fn.__reward_source__ = str(p)
+    return fn
+
+
+def call_reward_function(fn: RewardFunction, params: dict[str, Any]) -> float:
+    """Call a reward function and check that it returned a finite number."""
+    name = getattr(fn, "__reward_source__", getattr(fn, "__name__", repr(fn)))
+    try:
+        value = fn(params)
+    except Exception as exc:
+        raise RewardFunctionError(
+            f"reward function {name} raised {type(exc).__name__}: {exc} (at step {params.get('steps')})"
+        ) from exc
+    try:
+        out = float(value)
+    except (TypeError, ValueError) as exc:
+        raise RewardFunctionError(
+            f"reward function {name} returned {value!r}, not a number"
+        ) from exc
+    if not math.isfinite(out):
+        raise RewardFunctionError(
+            f"reward function {name} returned {out} at step {params.get('steps')}"
+        )
+    return out
+
+
+# ---------------------------------------------------------------------- built-in functions
+def center_line_reward(params: dict[str, Any]) -> float:
+    """Follow the centre line: three bands of distance from the centre (DeepRacer's example 1)."""
+    half = params["track_width"] / 2
+    d = params["distance_from_center"]
+    if params["is_offtrack"] or d > half:
+        return 1e-3
+    if d <= 0.1 * half:
+        return 1.0
+    if d <= 0.25 * half:
+        return 0.5
+    if d <= 0.5 * half:
+        return 0.1
+    return 1e-3
+
+
+def progress_speed_reward(params: dict[str, Any]) -> float:
+    """Go fast while staying on the road: speed fraction, scaled by how centred the car is."""
+    if params["is_offtrack"] or not params["all_wheels_on_track"]:
+        return 1e-3
+    half = params["track_width"] / 2
+    centred = max(0.0, 1.0 - params["distance_from_center"] / half)
+    return float(1e-3 + (params["speed"] / 4.0) * (0.5 + 0.5 * centred))
+
+
+def _object_ahead(params: dict[str, Any]) -> int | None:
+    """Index of the next object ahead along the track, or None without objects."""
+    closest = params.get("closest_objects", [-1, -1])
+    if not params.get("objects_location") or closest[1] < 0:
+        return None
+    return int(closest[1])
+
+
+def bubble_reward(params: dict[str, Any], bubble_radius: float = 0.8) -> float:
+    """Object avoidance with a "bubble": full reward on the road, shrinking to zero as
+    the car closes on the next object ahead *in its own lane* inside the bubble radius;
+    passing an object in the other lane costs nothing."""
+    if params["is_offtrack"] or params["is_crashed"] or not params["all_wheels_on_track"]:
+        return 1e-3
+    reward = 1.0
+    k = _object_ahead(params)
+    if k is not None:
+        ox, oy = params["objects_location"][k]
+        d = math.hypot(ox - params["x"], oy - params["y"])
+        same_lane = params["objects_left_of_center"][k] == params["is_left_of_center"]
+        if same_lane and d < bubble_radius:
+            reward *= (d / bubble_radius) ** 2
+    return float(max(reward, 1e-3))
+
+
+def make_safe_angle_reward(safe_angle_deg: float = 45.0, horizon: float = 2.0) -> RewardFunction:
+    """A safe-angle reward: penalise heading toward an object ahead (within `horizon` m)
+    whose bearing from the car's heading is inside +-`safe_angle_deg`."""
+    if not 0 < safe_angle_deg < 90:
+        raise RacingError(f"safe angle must be in (0, 90) degrees, got {safe_angle_deg}")
+
+    def safe_angle_reward(params: dict[str, Any]) -> float:
+        if params["is_offtrack"] or params["is_crashed"] or not params["all_wheels_on_track"]:
+            return 1e-3
+        reward = 1.0
+        yaw = math.radians(params["heading"])
+        for ox, oy in params.get("objects_location", []):
+            dx, dy = ox - params["x"], oy - params["y"]
+            fwd = dx * math.cos(yaw) + dy * math.sin(yaw)
+            dist = math.hypot(dx, dy)
+            if fwd <= 0 or dist > horizon:
+                continue
+            bearing = abs(math.degrees(math.atan2(-dx * math.sin(yaw) + dy * math.cos(yaw), fwd)))
+            if bearing < safe_angle_deg:
+                # Heading straight at it scores 0; at the edge of the safe cone, full reward.
+                reward = min(reward, bearing / safe_angle_deg)
+        return float(max(reward, 1e-3))
+
+    safe_angle_reward.__name__ = f"safe_angle_{safe_angle_deg:g}"
+    return safe_angle_reward
+
+
+safe_angle_reward = make_safe_angle_reward(45.0)
+
+
+def relative_information_reward(params: dict[str, Any], safe_distance: float = 1.0) -> float:
+    """Racing with relative information about the nearest car (distance, heading, speed):
+    the progress-and-speed reward, reduced when closing fast on a car ahead that we are
+    pointed at inside `safe_distance`, with a bonus for leading the race."""
+    base = progress_speed_reward(params)
+    if params["is_crashed"]:
+        return 1e-3
+    k = params.get("closest_car", -1)
+    if k is None or k < 0:
+        return base
+    fwd, left = params["other_cars_location"][k]
+    dist = params["other_cars_distance"][k]
+    closing = -params["other_cars_speed"][k]  # > 0 when we are faster than it
+    factor = 1.0
+    if fwd > 0 and dist < safe_distance and abs(math.degrees(math.atan2(left, fwd))) < 30.0:
+        factor = (dist / safe_distance) * (0.5 if closing > 0 else 1.0)
+    lead_bonus = 0.2 if params.get("race_position", 1) == 1 else 0.0
+    return float(max(base * factor + lead_bonus * base, 1e-3))
+
+
+BUILTIN_FUNCTIONS: dict[str, RewardFunction] = {
+    "center_line": center_line_reward,
+    "progress_speed": progress_speed_reward,
+    "bubble": bubble_reward,
+    "safe_angle": safe_angle_reward,
+    "safe_angle_30": make_safe_angle_reward(30.0),
+    "relative_information": relative_information_reward,
+}
+
+
+@dataclass
+class RewardSpec:
+    """How a car's reward is made from its terms: weights, plus an optional reward function."""
+
+    weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
+    function: RewardFunction | None = None
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.weights) - set(TERM_NAMES))
+        if unknown:
+            raise RacingError(f"unknown reward term(s) {unknown}; valid terms: {list(TERM_NAMES)}")
+        for k, w in self.weights.items():
+            if not math.isfinite(float(w)):
+                raise RacingError(f"reward weight {k!r} must be finite, got {w}")
+        if self.function is not None:
+            self.weights.setdefault("function", 1.0)
+
+    def weight_vector(self) -> list[float]:
+        return [float(self.weights.get(k, 0.0)) for k in TERM_NAMES]
+
+    def combine(self, terms: Mapping[str, float]) -> float:
+        w = self.weights
+        # Absent weights are zero: skipping them gives the same sum, in TERM_NAMES order.
+        return float(sum(w[k] * terms[k] for k in TERM_NAMES if k in w))
+
+
+def make_reward_spec(reward: Any) -> RewardSpec:
+    """A RewardSpec from a preset value: a RewardSpec, a term-weight dict, a built-in
+    function name, "terms" (the default weights), a path to a reward file, or a callable."""
+    if isinstance(reward, RewardSpec):
+        return reward
+    if reward is None or reward == "terms":
+        return RewardSpec()
+    if isinstance(reward, Mapping):
+        return RewardSpec(weights={str(k): float(v) for k, v in reward.items()})
+    if callable(reward):
+        return RewardSpec(weights={}, function=reward)
+    if isinstance(reward, str | Path):
+        text = str(reward)
+        if text in BUILTIN_FUNCTIONS:
+            return RewardSpec(weights={}, function=BUILTIN_FUNCTIONS[text])
+        if text.endswith(".py") or Path(text).exists():
+            return RewardSpec(weights={}, function=load_reward_file(text))
+        raise RacingError(
+            f"unknown reward {text!r}; use a term-weight table, 'terms', a path to a reward .py file, "
+            f"or one of {sorted(BUILTIN_FUNCTIONS)}"
+        )
+    raise RacingError(
+        f"reward must be a name, a path, a dict of term weights or a callable, got {type(reward).__name__}"
+    )
+
+
+def compute_terms(
+    params: dict[str, Any],
+    *,
+    progress_delta: float,
+    max_speed: float,
+    heading_error_rad: float,
+    lap_completed: bool,
+    overtakes: int,
+    nearest_object_distance: float | None,
+    function_value: float,
+) -> dict[str, float]:
+    """The named reward terms of one car for one step (see TERM_NAMES)."""
+    half = max(params["track_width"] / 2, 1e-6)
+    proximity = (
+        0.0 if nearest_object_distance is None else max(0.0, 1.0 - nearest_object_distance / 1.0)
+    )
+    return {
+        "progress": float(progress_delta),
+        "speed": float(params["speed"]) / max_speed,
+        "center": max(0.0, 1.0 - float(params["distance_from_center"]) / half),
+        "heading": math.cos(heading_error_rad),
+        "offtrack": 1.0 if params["is_offtrack"] else 0.0,
+        "crash": 1.0 if params["is_crashed"] else 0.0,
+        "overtake": float(overtakes),
+        "lap": 1.0 if lap_completed else 0.0,
+        "proximity": proximity,
+        "step": 1.0,
+        "function": float(function_value),
+    }

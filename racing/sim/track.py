@@ -1,0 +1,1120 @@
+"""Track geometry in the AWS DeepRacer route format (pure numpy, no PyBullet).
+
+A route file is a float array of shape (N, 6), metres:
+``[center_x, center_y, inner_x, inner_y, outer_x, outer_y]``.  A closed loop's
+last row repeats its first; an open track (a straight, a drag strip) does not.
+Cars drive in increasing waypoint order.
+
+Conventions (checked against the real DeepRacer files):
+
+* A closed loop may run either way round; the *inner* border is the one inside
+  the loop, so it lies on the left of the driving direction on a
+  counter-clockwise loop and on the right on a clockwise one.  On an open track
+  "inner" is just a name; whichever side it is on is used consistently.
+* ``lateral`` is the signed offset from the centre line, positive to the left
+  of the driving direction.
+* ``heading`` is the track direction in degrees, ``atan2(dy, dx)``, in
+  (-180, 180]; it is interpolated between waypoint tangents so that it is
+  continuous along the track.
+* The real files contain exact repeated rows (the same waypoint twice in a
+  row).  Those are tolerated and kept (so waypoint indices match the file);
+  their zero-length segments are simply never the nearest segment.  A repeated
+  centre point whose borders differ is contradictory and rejected.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from pathlib import Path
+from typing import Literal, NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from racing.errors import RacingError
+
+__all__ = [
+    "PointProjection",
+    "Track",
+    "TrackFormatError",
+    "TrackProjection",
+    "get_track",
+    "load_track",
+    "shipped_track_names",
+]
+
+LaneName = Literal["center", "inner", "outer"]
+
+_TRACKS_DIR = Path(__file__).resolve().parents[2] / "tracks"
+# Free road kept at each end of an open track for random start poses (a car length).
+_END_MARGIN = 0.3
+# Relative tolerance (times the track's bounding-box size) for "same point".
+_REL_TOL = 1e-6
+# Inputs of at most this many values take the pure-Python fast paths (numpy's
+# per-call overhead dominates below that); larger ones take the batch paths.
+_FAST_MAX = 8
+# Slack (times the track's coordinate scale) by which the fast paths' look-up
+# tables over-approximate their candidate sets, far above float rounding.
+_FAST_SLACK = 1e-9
+
+
+class TrackFormatError(RacingError):
+    """A route file or array is not a valid track; the message is one line."""
+
+
+class TrackProjection(NamedTuple):
+    """Where points lie relative to a track; every field has the points' leading shape."""
+
+    progress: NDArray[np.float64]
+    """Percent (0..100) of the centre line from waypoint 0; loops wrap to [0, 100)."""
+    projection_distance: NDArray[np.float64]
+    """Metres along the centre line from waypoint 0."""
+    distance_from_center: NDArray[np.float64]
+    """Euclidean distance to the nearest centre-line point, >= 0."""
+    lateral: NDArray[np.float64]
+    """Signed offset from the centre line, positive to the left of the driving direction."""
+    is_left_of_center: NDArray[np.bool_]
+    closest_waypoints: NDArray[np.int64]
+    """(..., 2): [previous, next] waypoint indices around the projection.
+
+    On a loop, "next" after the second-to-last row is 0 (the last row repeats row 0)."""
+    segment: NDArray[np.int64]
+    """Index s of the centre-line segment (waypoint s -> s + 1) holding the projection."""
+    track_width: NDArray[np.float64]
+    """Local inner-outer distance, interpolated at the projection."""
+    heading: NDArray[np.float64]
+    """Track direction at the projection, degrees in (-180, 180]."""
+    half_width_left: NDArray[np.float64]
+    """Distance from the centre line to the left border, along the normal, at the projection."""
+    half_width_right: NDArray[np.float64]
+    """Distance from the centre line to the right border, along the normal, at the projection."""
+
+
+class PointProjection(NamedTuple):
+    """:class:`TrackProjection` of one point as Python scalars (the envs' per-step form).
+
+    Field for field the same values as ``project((x, y))``, without the cost of
+    wrapping each in a 0-d array.
+    """
+
+    progress: float
+    projection_distance: float
+    distance_from_center: float
+    lateral: float
+    is_left_of_center: bool
+    closest_waypoints: tuple[int, int]
+    segment: int
+    track_width: float
+    heading: float
+    half_width_left: float
+    half_width_right: float
+
+
+# A nearest-segment candidate: (segment, ax, ay, dx, dy, 1 / length^2).
+_Candidate = tuple[int, float, float, float, float, float]
+
+
+def _real(v: object) -> float | None:
+    """``v`` as a Python float if it is one real float64-or-integer scalar, else None.
+
+    Accepts Python numbers, numpy float64 / integer scalars and 0-d arrays of
+    those dtypes: exactly the inputs whose float64 arithmetic the fast paths
+    reproduce (a float32 input would make numpy compute in float32).
+    """
+    if isinstance(v, (float, int)):  # includes np.float64 and bool (a tuple: faster)
+        return float(v)
+    if (
+        isinstance(v, (np.generic, np.ndarray))
+        and v.ndim == 0
+        and (v.dtype.char == "d" or v.dtype.kind in "iub")
+    ):
+        return float(v)
+    return None
+
+
+def _small_reals(v: object) -> list[float] | None:
+    """The values of a 1-d float64 / integer array of 1 to _FAST_MAX entries, else None."""
+    if isinstance(v, np.ndarray) and v.ndim == 1 and 0 < v.size <= _FAST_MAX:
+        char = v.dtype.char
+        if char == "d":
+            values: list[float] = v.tolist()
+            return values
+        if v.dtype.kind in "iub":
+            return [float(a) for a in v.tolist()]
+    return None
+
+
+def _wrap_deg(angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Wrap degrees into (-180, 180]."""
+    return 180.0 - np.mod(180.0 - angle, 360.0)
+
+
+def _signed_area(points: NDArray[np.float64]) -> float:
+    """Shoelace area of a closed polyline (positive = counter-clockwise)."""
+    x, y = points[:, 0], points[:, 1]
+    return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+
+
+def _cross(ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike) -> NDArray[np.float64]:
+    return np.asarray(ax) * np.asarray(by) - np.asarray(ay) * np.asarray(bx)
+
+
+def _near_pairs(
+    a_mid: NDArray[np.float64], b_mid: NDArray[np.float64], cell: float
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """All index pairs (i, j) whose points a_mid[i], b_mid[j] lie in the same or adjacent grid cells.
+
+    With ``cell`` at least the longest segment, two segments can only meet if
+    their midpoints are this close, so the crossing test need not look at all
+    N^2 pairs (a dense track of thousands of points stays fast).
+    """
+    ka = np.floor(a_mid / cell).astype(np.int64)
+    kb = np.floor(b_mid / cell).astype(np.int64)
+    low = np.minimum(ka.min(axis=0), kb.min(axis=0)) - 1
+    ka, kb = ka - low, kb - low
+    span = int(max(ka[:, 1].max(), kb[:, 1].max())) + 2
+    key_b = kb[:, 0] * span + kb[:, 1]
+    order = np.argsort(key_b, kind="stable")
+    sorted_b = key_b[order]
+    ia_parts, ib_parts = [], []
+    for dx in (-1, 0, 1):
+        for dy in (-1, 0, 1):
+            q = (ka[:, 0] + dx) * span + (ka[:, 1] + dy)
+            lo = np.searchsorted(sorted_b, q, side="left")
+            counts = np.searchsorted(sorted_b, q, side="right") - lo
+            total = int(counts.sum())
+            if total == 0:
+                continue
+            ia = np.repeat(np.arange(len(ka)), counts)
+            first = np.repeat(np.cumsum(counts) - counts, counts)
+            ib = order[np.repeat(lo, counts) + np.arange(total) - first]
+            ia_parts.append(ia)
+            ib_parts.append(ib)
+    if not ia_parts:
+        empty = np.zeros(0, dtype=np.int64)
+        return empty, empty
+    return np.concatenate(ia_parts), np.concatenate(ib_parts)
+
+
+def _crossing_pairs(
+    a: NDArray[np.float64], b: NDArray[np.float64], *, same: bool, closed: bool
+) -> NDArray[np.int64]:
+    """Index pairs (i, j) where segment i of polyline a properly crosses segment j of b.
+
+    With ``same`` (a is b), neighbouring segments (which share an end point) are
+    ignored, including the first/last pair of a closed loop.
+    """
+    p, r = a[:-1], a[1:] - a[:-1]
+    q, s = b[:-1], b[1:] - b[:-1]
+    cell = float(max(np.hypot(*r.T).max(), np.hypot(*s.T).max()))
+    if cell <= 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    i, j = _near_pairs(p + 0.5 * r, q + 0.5 * s, cell)
+    if same:
+        n = len(r)
+        keep = (np.abs(i - j) > 1) & (i < j)
+        if closed:
+            keep &= ~((i == 0) & (j == n - 1))
+        i, j = i[keep], j[keep]
+    denom = _cross(r[i, 0], r[i, 1], s[j, 0], s[j, 1])
+    qpx = q[j, 0] - p[i, 0]
+    qpy = q[j, 1] - p[i, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = _cross(qpx, qpy, s[j, 0], s[j, 1]) / denom
+        u = _cross(qpx, qpy, r[i, 0], r[i, 1]) / denom
+    eps = 1e-9
+    hit = (np.abs(denom) > 0) & (t > eps) & (t < 1 - eps) & (u > eps) & (u < 1 - eps)
+    pairs = np.stack([i[hit], j[hit]], axis=1)
+    return pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))] if len(pairs) else pairs
+
+
+def _ray_distance(
+    origin: NDArray[np.float64],
+    tangent: NDArray[np.float64],
+    border: NDArray[np.float64],
+    side: float,
+) -> NDArray[np.float64]:
+    """Distance from each origin along its normal (left for side=+1) to the border polyline.
+
+    Falls back on the straight distance to the row's border point where the ray
+    misses (it cannot on a valid track, but keeps the value finite).
+    """
+    nx, ny = -side * tangent[:, 1], side * tangent[:, 0]
+    a, seg = border[:-1], np.diff(border, axis=0)
+    out = np.linalg.norm(border - origin, axis=1)
+    for lo in range(0, len(origin), 256):  # chunks keep memory small on dense tracks
+        sl = slice(lo, lo + 256)
+        ox = a[None, :, 0] - origin[sl, 0:1]
+        oy = a[None, :, 1] - origin[sl, 1:2]
+        denom = _cross(nx[sl, None], ny[sl, None], seg[None, :, 0], seg[None, :, 1])
+        with np.errstate(divide="ignore", invalid="ignore"):
+            lam = _cross(ox, oy, seg[None, :, 0], seg[None, :, 1]) / denom
+            u = _cross(ox, oy, nx[sl, None], ny[sl, None]) / denom
+        ok = (denom != 0) & (lam >= 0) & (u >= -1e-9) & (u <= 1 + 1e-9)
+        best = np.min(np.where(ok, lam, np.inf), axis=1)
+        out[sl] = np.where(np.isfinite(best), best, out[sl])
+    return out
+
+
+class Track:
+    """A race track: centre line, inner and outer borders, and the geometry on them."""
+
+    name: str
+    closed: bool
+    center: NDArray[np.float64]
+    inner: NDArray[np.float64]
+    outer: NDArray[np.float64]
+    length: float
+    cumulative: NDArray[np.float64]
+    inner_is_left: bool
+    """Whether the inner border is on the left of the driving direction (counter-clockwise)."""
+    left: NDArray[np.float64]
+    """The border on the left of the driving direction (inner or outer), (N, 2)."""
+    right: NDArray[np.float64]
+
+    def __init__(
+        self,
+        center: NDArray[np.float64],
+        inner: NDArray[np.float64],
+        outer: NDArray[np.float64],
+        *,
+        name: str = "track",
+        closed: bool,
+    ) -> None:
+        """Build from already validated arrays; use :meth:`from_array` for untrusted data."""
+        self.name = name
+        self.closed = closed
+        self.center = np.ascontiguousarray(center, dtype=np.float64)
+        self.inner = np.ascontiguousarray(inner, dtype=np.float64)
+        self.outer = np.ascontiguousarray(outer, dtype=np.float64)
+        n = len(self.center)
+
+        seg = np.diff(self.center, axis=0)
+        seg_len = np.hypot(seg[:, 0], seg[:, 1])
+        self._seg_valid = seg_len > 0
+        self._ax = self.center[:-1, 0].copy()
+        self._ay = self.center[:-1, 1].copy()
+        self._dx = seg[:, 0].copy()
+        self._dy = seg[:, 1].copy()
+        self._seg_len = seg_len
+        safe = np.where(self._seg_valid, seg_len, 1.0)
+        self._inv_len2 = np.where(self._seg_valid, 1.0 / safe**2, 0.0)
+        self._ux = np.where(self._seg_valid, seg[:, 0] / safe, 0.0)
+        self._uy = np.where(self._seg_valid, seg[:, 1] / safe, 0.0)
+        # Zero-length segments (repeated rows) must never win the nearest-segment search.
+        self._penalty = np.where(self._seg_valid, 0.0, np.inf)
+        self.cumulative = np.concatenate([[0.0], np.cumsum(seg_len)])
+        self.length = float(self.cumulative[-1])
+
+        tangent = self._vertex_tangents()
+        self._tangent = tangent
+        self._vertex_heading = np.degrees(np.arctan2(tangent[:, 1], tangent[:, 0]))
+        self._dheading = _wrap_deg(np.diff(self._vertex_heading))
+
+        side = np.sign(
+            _cross(tangent[:, 0], tangent[:, 1], *(self.inner - self.center).T).astype(float)
+        )
+        self.inner_is_left = bool(np.sum(side) >= 0)
+        self.left = self.inner if self.inner_is_left else self.outer
+        self.right = self.outer if self.inner_is_left else self.inner
+        # Half-widths measured along the centre line's normal (the real files' border
+        # points are not always straight across from their centre point).
+        self._hw_left = _ray_distance(self.center, tangent, self.left, +1.0)
+        self._hw_right = _ray_distance(self.center, tangent, self.right, -1.0)
+        # Road outline as one edge list, filled by the even-odd rule: the ring between
+        # both borders for a loop, left border + right border reversed for an open track.
+        if closed:
+            rings = [self.outer, self.inner]
+        else:
+            rings = [np.concatenate([self.inner, self.outer[::-1], self.inner[:1]])]
+        e0 = np.concatenate([r[:-1] for r in rings])
+        e1 = np.concatenate([r[1:] for r in rings])
+        keep = np.any(e0 != e1, axis=1)
+        e0, e1 = e0[keep], e1[keep]
+        self._ex0, self._ey0 = e0[:, 0].copy(), e0[:, 1].copy()
+        self._edx, self._edy = (e1 - e0)[:, 0].copy(), (e1 - e0)[:, 1].copy()
+        self._ey1 = e1[:, 1].copy()
+        self._inv_elen2 = 1.0 / (self._edx**2 + self._edy**2)
+        with np.errstate(divide="ignore"):
+            self._inv_edy = np.where(self._edy != 0, 1.0 / self._edy, 0.0)
+        self._edge_eps2 = (1e-9 * max(self.length, 1.0)) ** 2
+        self._width = np.linalg.norm(self.inner - self.outer, axis=1)
+        # Per-segment linear-interpolation coefficients: value = v0 + t * dv.
+        self._hwl0, self._dhwl = self._hw_left[:-1], np.diff(self._hw_left)
+        self._hwr0, self._dhwr = self._hw_right[:-1], np.diff(self._hw_right)
+        self._w0, self._dw = self._width[:-1], np.diff(self._width)
+        self._h0 = self._vertex_heading[:-1]
+        nxt = np.arange(1, n)
+        if closed:
+            nxt[-1] = 0  # the last row repeats row 0
+        self._next_wp = nxt
+        self._init_fast_paths()
+
+    # ------------------------------------------------------------------ build
+    def _vertex_tangents(self) -> NDArray[np.float64]:
+        """Unit tangent at each waypoint: bisector of the neighbouring non-zero segments."""
+        n_seg = len(self._seg_len)
+        valid = np.flatnonzero(self._seg_valid)
+        tangents = np.zeros((n_seg + 1, 2))
+        for i in range(n_seg + 1):
+            # next valid segment starting at or after vertex i, previous one ending at or before i
+            after = valid[valid >= i]
+            before = valid[valid <= i - 1]
+            if self.closed:
+                nxt = after[0] if len(after) else valid[0]
+                prv = before[-1] if len(before) else valid[-1]
+            else:
+                nxt = after[0] if len(after) else None
+                prv = before[-1] if len(before) else None
+            vec = np.zeros(2)
+            for k in (nxt, prv):
+                if k is not None:
+                    vec += (self._ux[k], self._uy[k])
+            norm = float(np.hypot(*vec))
+            if norm < 1e-9:  # a 180-degree reversal at one vertex: fall back on the next segment
+                k = nxt if nxt is not None else prv
+                assert k is not None
+                vec, norm = np.array([self._ux[k], self._uy[k]]), 1.0
+            tangents[i] = vec / norm
+        return tangents
+
+    def _init_fast_paths(self) -> None:
+        """Per-segment Python rows and the (lazily filled) look-up tables of the fast paths.
+
+        Every per-step query (one point, four wheels, a few distances) is answered
+        in pure Python on these, doing float for float the arithmetic of the
+        vectorised batch path, so both give identical results.
+        """
+        n_seg = len(self._seg_len)
+        self._cum_list: list[float] = self.cumulative.tolist()
+        cols = (
+            self._ux, self._uy, self.cumulative[:-1], self._seg_len, self._h0, self._dheading,
+            self._w0, self._dw, self._hwl0, self._dhwl, self._hwr0, self._dhwr,
+            self._ax, self._ay, self._dx, self._dy,
+        )  # fmt: skip
+        self._rows: list[tuple[float, ...]] = list(zip(*(c.tolist() for c in cols), strict=True))
+        self._next_list: list[int] = self._next_wp.tolist()
+        self._closest_rows = list(np.stack([np.arange(n_seg), self._next_wp], axis=1))
+        self._closest_pairs: list[tuple[int, int]] = [
+            (s, nxt) for s, nxt in enumerate(self._next_list)
+        ]
+        self._n_seg = n_seg
+        pts = np.concatenate([self.center, self.inner, self.outer])
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        extent = float(np.max(hi - lo))
+        self._fast_tol = _FAST_SLACK * max(extent, float(np.abs(pts).max()), 1.0)
+        # Nearest-segment grid: square cells about half a segment long, over the
+        # bounding box plus a margin; each cell's candidate segments are found on
+        # first use (see _cell_candidates).  Points off the grid take the batch search.
+        valid_len = self._seg_len[self._seg_valid]
+        cell = float(np.clip(0.5 * np.median(valid_len), extent / 2000, extent / 16))
+        margin = max(1.0, 0.25 * extent)
+        self._grid_x0, self._grid_y0 = float(lo[0] - margin), float(lo[1] - margin)
+        self._cell = cell
+        self._inv_cell = 1.0 / cell
+        self._grid_nx = math.ceil((float(hi[0] - lo[0]) + 2 * margin) / cell)
+        self._grid_ny = math.ceil((float(hi[1] - lo[1]) + 2 * margin) / cell)
+        self._cells: dict[int, tuple[_Candidate, ...]] = {}
+        self._bands: list[tuple[tuple[float, ...], ...]] | None = None
+
+    def _cell_candidates(self, i: int, j: int) -> tuple[_Candidate, ...]:
+        """Segments that can be nearest to some point of grid cell (i, j), ascending.
+
+        For every point p of the cell (enlarged by the slack), the nearest distance
+        d*(p) is at most U = min over segments of the segment's largest distance to
+        the cell, which is reached at a corner (distance to a segment is convex).
+        A segment at distance dc from the cell's centre is at least dc - h from p
+        (h = half the diagonal), so only segments with dc - h <= U can be nearest.
+        Ascending order keeps the batch path's tie-break (the lowest index wins).
+        Rows: (segment, ax, ay, dx, dy, 1 / length^2).
+        """
+        tol = self._fast_tol
+        x0 = self._grid_x0 + i * self._cell - tol
+        y0 = self._grid_y0 + j * self._cell - tol
+        x1 = x0 + self._cell + 2 * tol
+        y1 = y0 + self._cell + 2 * tol
+        qx = np.array([[x0], [x1], [x0], [x1], [0.5 * (x0 + x1)]])
+        qy = np.array([[y0], [y0], [y1], [y1], [0.5 * (y0 + y1)]])
+        seg = np.flatnonzero(self._seg_valid)
+        ax, ay, dx, dy = self._ax[seg], self._ay[seg], self._dx[seg], self._dy[seg]
+        px, py = qx - ax, qy - ay
+        t = np.clip((px * dx + py * dy) * self._inv_len2[seg], 0.0, 1.0)
+        dist = np.hypot(px - t * dx, py - t * dy)
+        bound = float(dist[:4].max(axis=0).min())
+        half_diag = 0.5 * math.hypot(x1 - x0, y1 - y0)
+        keep = seg[dist[4] - half_diag <= bound + tol]
+        cols = (
+            self._ax[keep],
+            self._ay[keep],
+            self._dx[keep],
+            self._dy[keep],
+            self._inv_len2[keep],
+        )
+        return tuple(zip(keep.tolist(), *(c.tolist() for c in cols), strict=True))
+
+    def _edge_bands(self) -> list[tuple[tuple[float, ...], ...]]:
+        """Road-outline edges by horizontal band, built on first use.
+
+        A band lists every edge whose y-range, widened by the on-border distance
+        and the slack, meets the band: the only edges that can straddle a point's
+        horizontal line or lie within the on-border distance of it.
+        Rows: (x0, y0, y1, dx, dy, 1 / dy, 1 / length^2).
+        """
+        if self._bands is not None:
+            return self._bands
+        tol = self._fast_tol
+        widen = math.sqrt(self._edge_eps2) + tol
+        ylo = np.minimum(self._ey0, self._ey1) - widen
+        yhi = np.maximum(self._ey0, self._ey1) + widen
+        self._band_y0 = float(ylo.min())
+        n_band = int(np.clip(len(ylo), 16, 4096))
+        height = max(float(yhi.max()) - self._band_y0, tol) / n_band
+        self._band_n = n_band
+        self._inv_band = 1.0 / height
+        first = np.clip(np.floor((ylo - tol - self._band_y0) / height), 0, n_band - 1)
+        last = np.clip(np.floor((yhi + tol - self._band_y0) / height), 0, n_band - 1)
+        lists: list[list[tuple[float, ...]]] = [[] for _ in range(n_band)]
+        rows = zip(
+            self._ex0.tolist(), self._ey0.tolist(), self._ey1.tolist(), self._edx.tolist(),
+            self._edy.tolist(), self._inv_edy.tolist(), self._inv_elen2.tolist(), strict=True,
+        )  # fmt: skip
+        for row, b0, b1 in zip(
+            rows, first.astype(int).tolist(), last.astype(int).tolist(), strict=True
+        ):
+            for b in range(b0, b1 + 1):
+                lists[b].append(row)
+        self._bands = [tuple(rows_b) for rows_b in lists]
+        return self._bands
+
+    @classmethod
+    def from_array(cls, array: ArrayLike, name: str = "track", source: str | None = None) -> Track:
+        """Validate a (N, 6) route array and build a track.
+
+        ``source`` (a file path) names the data in error messages; otherwise ``name`` does.
+        Raises :class:`TrackFormatError` (a ``ValueError``) with a one-line message.
+        """
+        label = source if source is not None else name
+
+        def fail(problem: str) -> TrackFormatError:
+            return TrackFormatError(f"{label}: {problem}")
+
+        try:
+            data = np.asarray(array, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise fail(f"not a numeric array ({type(exc).__name__})") from None
+        if data.ndim != 2 or data.shape[1] != 6:
+            raise fail(f"expected shape (N, 6), got {data.shape}")
+        if len(data) < 4:
+            raise fail(f"expected at least 4 waypoints, got {len(data)}")
+        bad = ~np.isfinite(data)
+        if bad.any():
+            row = int(np.argwhere(bad)[0, 0])
+            raise fail(f"non-finite value (NaN or inf) at row {row}")
+        center, inner, outer = data[:, 0:2], data[:, 2:4], data[:, 4:6]
+        scale = float(np.ptp(data.reshape(-1, 2), axis=0).max())
+        if scale <= 0:
+            raise fail("all points coincide")
+        tol = _REL_TOL * scale
+
+        closed = bool(np.linalg.norm(center[0] - center[-1]) <= tol)
+        if closed and np.abs(data[0] - data[-1]).max() > tol:
+            raise fail("closed loop's last row repeats the first centre point but not its borders")
+
+        step = np.linalg.norm(np.diff(center, axis=0), axis=1)
+        dup = np.flatnonzero(step <= tol)
+        for i in dup:
+            if np.abs(data[i] - data[i + 1]).max() > tol:
+                raise fail(
+                    f"duplicate consecutive centre points at rows {i} and {i + 1} "
+                    "(with different borders)"
+                )
+        n_distinct = int(np.sum(step > tol)) + (0 if closed else 1)
+        if n_distinct < 3:
+            raise fail(f"expected at least 3 distinct waypoints, got {n_distinct}")
+
+        width = np.linalg.norm(inner - outer, axis=1)
+        if (width <= tol).any():
+            row = int(np.flatnonzero(width <= tol)[0])
+            raise fail(f"zero track width at row {row} (inner and outer borders coincide)")
+
+        track = cls(center, inner, outer, name=name, closed=closed)
+        tx, ty = track._tangent[:, 0], track._tangent[:, 1]
+        side_in = _cross(tx, ty, *(inner - center).T)
+        side_out = _cross(tx, ty, *(outer - center).T)
+        between = side_in * side_out < 0
+        if not between.all():
+            row = int(np.flatnonzero(~between)[0])
+            raise fail(f"centre line is not between the borders at row {row}")
+        sign_in = np.sign(side_in)
+        if not (sign_in == sign_in[0]).all():
+            row = int(np.flatnonzero(sign_in != sign_in[0])[0])
+            raise fail(f"inner border changes side of the centre line at row {row}")
+
+        if closed:
+            a_c, a_i, a_o = (abs(_signed_area(p[:-1])) for p in (center, inner, outer))
+            if not a_i < a_c < a_o:
+                raise fail(
+                    "inner and outer borders swapped (inner border encloses "
+                    f"{a_i:.3g} m^2, outer {a_o:.3g} m^2)"
+                )
+
+        hits = _crossing_pairs(inner, outer, same=False, closed=closed)
+        if len(hits):
+            i, j = hits[0]
+            raise fail(f"inner and outer borders cross (inner segment {i}, outer segment {j})")
+        for what, line in (
+            ("centre line", center),
+            ("inner border", inner),
+            ("outer border", outer),
+        ):
+            hits = _crossing_pairs(line, line, same=True, closed=closed)
+            if len(hits):
+                i, j = hits[0]
+                raise fail(f"{what} crosses itself (segments {i} and {j})")
+        return track
+
+    # ------------------------------------------------------------ properties
+    @property
+    def waypoints(self) -> NDArray[np.float64]:
+        """Centre-line points (DeepRacer's ``params["waypoints"]``)."""
+        return self.center
+
+    def to_array(self) -> NDArray[np.float64]:
+        """The (N, 6) route array."""
+        return np.concatenate([self.center, self.inner, self.outer], axis=1)
+
+    def __repr__(self) -> str:
+        kind = "closed" if self.closed else "open"
+        return f"Track({self.name!r}, {kind}, {len(self.center)} waypoints, {self.length:.2f} m)"
+
+    # -------------------------------------------------------------- geometry
+    def project(self, xy: ArrayLike) -> TrackProjection:
+        """Project points (shape (2,) or (..., 2)) onto the nearest centre-line segment."""
+        pts = np.asarray(xy, dtype=np.float64)
+        if pts.shape[-1:] != (2,):
+            raise RacingError(f"project: expected points of shape (..., 2), got {pts.shape}")
+        if pts.ndim == 1:
+            x, y = pts.tolist()
+            return self._project_one(x, y)
+        lead = pts.shape[:-1]
+        flat = pts.reshape(-1, 2)
+        px = flat[:, 0:1] - self._ax  # (M, S)
+        py = flat[:, 1:2] - self._ay
+        t = (px * self._dx + py * self._dy) * self._inv_len2
+        np.clip(t, 0.0, 1.0, out=t)
+        ex = px - t * self._dx
+        ey = py - t * self._dy
+        d2 = ex * ex + ey * ey + self._penalty
+        s = np.argmin(d2, axis=1)
+        rows = np.arange(len(s))
+        ts = t[rows, s]
+        exs, eys = ex[rows, s], ey[rows, s]
+        dist = np.sqrt(exs * exs + eys * eys)
+        side = self._ux[s] * eys - self._uy[s] * exs
+        lateral = np.where(side >= 0, dist, -dist)
+
+        along = self.cumulative[s] + ts * self._seg_len[s]
+        if self.closed:
+            along = np.mod(along, self.length)
+        progress = 100.0 * along / self.length
+        heading = _wrap_deg(self._h0[s] + ts * self._dheading[s])
+        closest = np.stack([s, self._next_wp[s]], axis=-1)
+
+        def shape(a: NDArray) -> NDArray:
+            return a.reshape(lead + a.shape[1:])
+
+        return TrackProjection(
+            progress=shape(progress),
+            projection_distance=shape(along),
+            distance_from_center=shape(dist),
+            lateral=shape(lateral),
+            is_left_of_center=shape(side > 0),
+            closest_waypoints=shape(closest),
+            segment=shape(s),
+            track_width=shape(self._w0[s] + ts * self._dw[s]),
+            heading=shape(heading),
+            half_width_left=shape(self._hwl0[s] + ts * self._dhwl[s]),
+            half_width_right=shape(self._hwr0[s] + ts * self._dhwr[s]),
+        )
+
+    def _nearest(self, x: float, y: float) -> tuple[int, float, float, float]:
+        """(segment s, parameter t, offset ex, ey from the nearest point) for one point.
+
+        Exactly the batch search's answer: inside the grid only the cell's
+        candidate segments are scanned, with the batch path's float operations in
+        the same order (the zero penalty of valid segments adds nothing); off the
+        grid, or for a non-finite point, the whole numpy search runs.
+        """
+        fi = (x - self._grid_x0) * self._inv_cell
+        fj = (y - self._grid_y0) * self._inv_cell
+        if 0.0 <= fi < self._grid_nx and 0.0 <= fj < self._grid_ny:  # False for NaN
+            i, j = int(fi), int(fj)
+            key = i * self._grid_ny + j
+            cands = self._cells.get(key)
+            if cands is None:
+                cands = self._cells[key] = self._cell_candidates(i, j)
+            best = math.inf
+            bs, bt, bex, bey = 0, 0.0, 0.0, 0.0
+            for s, ax, ay, dx, dy, inv_len2 in cands:
+                px = x - ax
+                py = y - ay
+                t = (px * dx + py * dy) * inv_len2
+                if t < 0.0:
+                    t = 0.0
+                elif t > 1.0:
+                    t = 1.0
+                ex = px - t * dx
+                ey = py - t * dy
+                d2 = ex * ex + ey * ey
+                if d2 < best:
+                    best, bs, bt, bex, bey = d2, s, t, ex, ey
+            return bs, bt, bex, bey
+        pxa = x - self._ax
+        pya = y - self._ay
+        tt = (pxa * self._dx + pya * self._dy) * self._inv_len2
+        np.clip(tt, 0.0, 1.0, out=tt)
+        exa = pxa - tt * self._dx
+        eya = pya - tt * self._dy
+        s = int(np.argmin(exa * exa + eya * eya + self._penalty))
+        return s, float(tt[s]), float(exa[s]), float(eya[s])
+
+    def _along(self, x: float, y: float) -> float:
+        """``project((x, y)).projection_distance`` as a float."""
+        s, ts, _, _ = self._nearest(x, y)
+        row = self._rows[s]
+        along = row[2] + ts * row[3]
+        return along % self.length if self.closed else along
+
+    def project_point(self, x: float, y: float) -> PointProjection:
+        """:meth:`project` of one point ``(x, y)``, as Python scalars (bit-identical)."""
+        s, ts, exs, eys = self._nearest(x, y)
+        ux, uy, cum, seg_len, h0, dh, w0, dw, hwl0, dhwl, hwr0, dhwr = self._rows[s][:12]
+        dist = math.sqrt(exs * exs + eys * eys)
+        side = ux * eys - uy * exs
+        along = cum + ts * seg_len
+        if self.closed:
+            along = along % self.length
+        h = h0 + ts * dh
+        return PointProjection(  # positional (field order): cheaper than keywords
+            100.0 * along / self.length,
+            along,
+            dist,
+            dist if side >= 0 else -dist,
+            side > 0,
+            self._closest_pairs[s],
+            s,
+            w0 + ts * dw,
+            180.0 - (180.0 - h) % 360.0,
+            hwl0 + ts * dhwl,
+            hwr0 + ts * dhwr,
+        )
+
+    def _project_one(self, x: float, y: float) -> TrackProjection:
+        """:meth:`project` for one point, on Python floats (bit-identical to the batch path)."""
+        p = self.project_point(x, y)
+        # One array for the float fields, handed out as 0-d views (cheaper than 8 arrays).
+        f = np.array(
+            (
+                p.progress,
+                p.projection_distance,
+                p.distance_from_center,
+                p.lateral,
+                p.track_width,
+                p.heading,
+                p.half_width_left,
+                p.half_width_right,
+            )
+        )
+        return TrackProjection(
+            f[0, ...],  # progress
+            f[1, ...],  # projection_distance
+            f[2, ...],  # distance_from_center
+            f[3, ...],  # lateral
+            np.array(p.is_left_of_center),  # is_left_of_center
+            self._closest_rows[p.segment].copy(),  # closest_waypoints
+            np.array(p.segment, dtype=np.int64),  # segment
+            f[4, ...],  # track_width
+            f[5, ...],  # heading
+            f[6, ...],  # half_width_left
+            f[7, ...],  # half_width_right
+        )
+
+    def on_track(self, xy: ArrayLike) -> NDArray[np.bool_]:
+        """Whether points lie on the road surface between the borders (borders included).
+
+        An exact point-in-polygon test (even-odd rule) on the outline made of the
+        inner and outer border polylines, plus a distance test so that points on a
+        border count as on the road.
+        """
+        pts = np.asarray(xy, dtype=np.float64)
+        if pts.shape[-1:] != (2,):
+            raise RacingError(f"on_track: expected points of shape (..., 2), got {pts.shape}")
+        if pts.ndim == 2 and len(pts) <= _FAST_MAX:
+            one = self._on_track_one
+            fast = [one(px, py) for px, py in pts.tolist()]
+            if None not in fast:
+                return np.array(fast, dtype=np.bool_)
+        elif pts.ndim == 1:
+            x, y = pts.tolist()
+            hit = self._on_track_one(x, y)
+            if hit is not None:
+                return np.array(hit)
+        return self._on_track_batch(pts)
+
+    def _on_track_one(self, x: float, y: float) -> bool | None:
+        """:meth:`on_track` for one point on Python floats; None when it needs the batch path.
+
+        Only the edges of the point's band (see :meth:`_edge_bands`) can straddle
+        its horizontal line or lie within the on-border distance, so the crossing
+        count and the border test, done with the batch path's float operations,
+        give its answer exactly.  None for a point that is not finite.
+        """
+        bands = self._bands if self._bands is not None else self._edge_bands()
+        if not (math.isfinite(x) and math.isfinite(y)):
+            return None
+        fb = (y - self._band_y0) * self._inv_band
+        if not 0.0 <= fb < self._band_n:
+            # Above or below every edge (by more than the border tolerance): no edge
+            # straddles the point's line or comes within the tolerance, so it is off.
+            return False
+        band = bands[int(fb)]
+        inside = False
+        for x0, y0, y1, dx, _, inv_dy, _ in band:
+            if (y0 > y) != (y1 > y) and x - x0 < (y - y0) * inv_dy * dx:
+                inside = not inside
+        if inside:
+            return True
+        eps2 = self._edge_eps2
+        for x0, y0, _, dx, dy, _, inv_len2 in band:
+            px = x - x0
+            py = y - y0
+            t = (px * dx + py * dy) * inv_len2
+            if t < 0.0:
+                t = 0.0
+            elif t > 1.0:
+                t = 1.0
+            gx = px - t * dx
+            gy = py - t * dy
+            if gx * gx + gy * gy <= eps2:
+                return True
+        return False
+
+    def _on_track_batch(self, pts: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """:meth:`on_track` vectorised over any number of points (shape (..., 2))."""
+        flat = pts.reshape(-1, 2)
+        px = flat[:, 0:1] - self._ex0  # (M, E)
+        py = flat[:, 1:2] - self._ey0
+        # Crossing number: edges straddling the point's horizontal line, crossed to its right.
+        straddle = (self._ey0 > flat[:, 1:2]) != (self._ey1 > flat[:, 1:2])
+        x_cross = py * self._inv_edy * self._edx
+        inside = np.count_nonzero(straddle & (px < x_cross), axis=1) % 2 == 1
+        out = ~inside
+        if out.any():
+            # Only points found outside need the (costlier) on-a-border test.
+            pxo, pyo = px[out], py[out]
+            t = np.clip((pxo * self._edx + pyo * self._edy) * self._inv_elen2, 0.0, 1.0)
+            gx = pxo - t * self._edx
+            gy = pyo - t * self._edy
+            inside[out] = np.min(gx * gx + gy * gy, axis=1) <= self._edge_eps2
+        return np.asarray(inside.reshape(pts.shape[:-1]))
+
+    @staticmethod
+    def wheel_positions(
+        x: float, y: float, yaw: float, length: float = 0.30, width: float = 0.20
+    ) -> NDArray[np.float64]:
+        """Contact points of the four wheels (front-left, front-right, rear-left, rear-right).
+
+        The wheels sit at the corners of a ``length`` x ``width`` rectangle centred
+        on the car's centre ``(x, y)``, rotated by ``yaw`` (radians).
+        """
+        fx, fy, fyaw, fl, fw = _real(x), _real(y), _real(yaw), _real(length), _real(width)
+        if (
+            fx is not None
+            and fy is not None
+            and fyaw is not None
+            and fl is not None
+            and fw is not None
+        ):
+            # All scalars: the batch arithmetic below, on Python floats.
+            co, si = math.cos(fyaw), math.sin(fyaw)
+            hl, hw = 0.5 * fl, 0.5 * fw
+            return np.array(
+                (
+                    fx + co * hl - si * hw,
+                    fy + si * hl + co * hw,
+                    fx + co * hl - si * -hw,
+                    fy + si * hl + co * -hw,
+                    fx + co * -hl - si * hw,
+                    fy + si * -hl + co * hw,
+                    fx + co * -hl - si * -hw,
+                    fy + si * -hl + co * -hw,
+                )
+            ).reshape(4, 2)
+        c, s = np.cos(yaw), np.sin(yaw)
+        fwd = np.array([0.5, 0.5, -0.5, -0.5]) * length
+        left = np.array([0.5, -0.5, 0.5, -0.5]) * width
+        return np.stack([x + c * fwd - s * left, y + s * fwd + c * left], axis=-1)
+
+    def all_wheels_on_track(
+        self, x: float, y: float, yaw: float, length: float = 0.30, width: float = 0.20
+    ) -> bool:
+        """DeepRacer's ``all_wheels_on_track``: all four wheel contact points are on the road."""
+        return bool(self.on_track(self.wheel_positions(x, y, yaw, length, width)).all())
+
+    def wheels_on_track(
+        self, x: float, y: float, yaw: float, length: float = 0.30, width: float = 0.20
+    ) -> tuple[bool, ...]:
+        """``on_track(wheel_positions(...))`` for one car, as four Python bools."""
+        co, si = math.cos(yaw), math.sin(yaw)
+        hl, hw = 0.5 * length, 0.5 * width
+        # The same float operations, in the same order, as wheel_positions' scalar path.
+        wheels = (
+            (x + co * hl - si * hw, y + si * hl + co * hw),
+            (x + co * hl - si * -hw, y + si * hl + co * -hw),
+            (x + co * -hl - si * hw, y + si * -hl + co * hw),
+            (x + co * -hl - si * -hw, y + si * -hl + co * -hw),
+        )
+        one = self._on_track_one
+        fast = tuple(one(wx, wy) for wx, wy in wheels)
+        if None in fast:
+            return tuple(bool(v) for v in self._on_track_batch(np.array(wheels)))
+        return fast  # type: ignore[return-value]  # no None left
+
+    def _locate(self, distance: ArrayLike) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+        """Segment index and parameter t in [0, 1] at arc length(s) ``distance``."""
+        d = np.asarray(distance, dtype=np.float64)
+        d = np.mod(d, self.length) if self.closed else np.clip(d, 0.0, self.length)
+        s = np.searchsorted(self.cumulative, d, side="right") - 1
+        s = np.clip(s, 0, len(self._seg_len) - 1)
+        seg_len = self._seg_len[s]
+        t = np.where(seg_len > 0, (d - self.cumulative[s]) / np.where(seg_len > 0, seg_len, 1.0), 0)
+        return s, np.clip(t, 0.0, 1.0)
+
+    def _locate_one(self, d: float) -> tuple[int, float]:
+        """:meth:`_locate` for one finite distance, on Python floats (same operations)."""
+        if self.closed:
+            d = d % self.length
+        else:
+            d = 0.0 if d < 0.0 else (self.length if d > self.length else d)
+        s = bisect.bisect_right(self._cum_list, d) - 1
+        s = 0 if s < 0 else (self._n_seg - 1 if s >= self._n_seg else s)
+        seg_len = self._rows[s][3]
+        t = (d - self._cum_list[s]) / seg_len if seg_len > 0 else 0.0
+        return s, (0.0 if t < 0.0 else (1.0 if t > 1.0 else t))
+
+    def _pose_one(self, d: float, lat: float) -> tuple[float, float, float]:
+        """:meth:`pose_at` for one finite distance and offset, on Python floats."""
+        if self.closed:
+            d = d % self.length
+        else:
+            d = 0.0 if d < 0.0 else (self.length if d > self.length else d)
+        cum = self._cum_list
+        s = bisect.bisect_right(cum, d) - 1
+        s = 0 if s < 0 else (self._n_seg - 1 if s >= self._n_seg else s)
+        row = self._rows[s]
+        t = (d - cum[s]) / row[3] if row[3] > 0 else 0.0
+        t = 0.0 if t < 0.0 else (1.0 if t > 1.0 else t)
+        yaw = math.radians(row[4] + t * row[5])
+        x = (row[12] + t * row[14]) - lat * math.sin(yaw)
+        y = (row[13] + t * row[15]) + lat * math.cos(yaw)
+        return x, y, math.radians(180.0 - (180.0 - math.degrees(yaw)) % 360.0)
+
+    def pose_point(self, distance: float, lateral: float = 0.0) -> tuple[float, float, float]:
+        """:meth:`pose_at` of one distance and offset, as Python floats."""
+        if math.isfinite(distance) and math.isfinite(lateral):
+            return self._pose_one(distance, lateral)
+        x, y, yaw = self.pose_at(distance, lateral)
+        return float(x), float(y), float(yaw)
+
+    def pose_at(
+        self, distance: ArrayLike, lateral: ArrayLike = 0.0
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """(x, y, yaw in radians) at arc length ``distance`` and signed ``lateral`` offset.
+
+        Arc length wraps on loops and clips on open tracks.  The offset is taken
+        along the left normal of the interpolated track direction, so poses along
+        a lane are continuous; ``yaw`` is the track direction.
+        """
+        fast = self._pose_fast(distance, lateral)
+        if fast is not None:
+            return fast
+        s, t = self._locate(distance)
+        lat = np.asarray(lateral, dtype=np.float64)
+        yaw = np.radians(self._h0[s] + t * self._dheading[s])
+        cx = self._ax[s] + t * self._dx[s]
+        cy = self._ay[s] + t * self._dy[s]
+        x = cx - lat * np.sin(yaw)
+        y = cy + lat * np.cos(yaw)
+        yaw = np.radians(_wrap_deg(np.degrees(yaw)))
+        return np.asarray(x), np.asarray(y), np.asarray(yaw)
+
+    def _pose_fast(
+        self, distance: ArrayLike, lateral: ArrayLike
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]] | None:
+        """:meth:`pose_at` for a few finite values (lateral a scalar or the same shape), else None."""
+        lat = _real(lateral)
+        d = _real(distance)
+        if d is not None:
+            if lat is None or not (math.isfinite(d) and math.isfinite(lat)):
+                return None  # a scalar distance broadcast over offsets, or NaN / inf
+            x, y, yaw = self._pose_one(d, lat)
+            return np.asarray(x), np.asarray(y), np.asarray(yaw)
+        ds = _small_reals(distance)
+        if ds is None:
+            return None
+        if lat is not None:
+            lats = [lat] * len(ds)
+        else:
+            lat_list = _small_reals(lateral)
+            if lat_list is None or len(lat_list) != len(ds):
+                return None
+            lats = lat_list
+        if not (all(map(math.isfinite, ds)) and all(map(math.isfinite, lats))):
+            return None
+        xs, ys, yaws = zip(*map(self._pose_one, ds, lats), strict=True)
+        return np.array(xs), np.array(ys), np.array(yaws)
+
+    def lane(self, which: LaneName) -> NDArray[np.float64]:
+        """Lane centre line (N, 2): halfway between the centre line and a border."""
+        if which == "center":
+            return self.center.copy()
+        if which == "inner":
+            return 0.5 * (self.center + self.inner)
+        if which == "outer":
+            return 0.5 * (self.center + self.outer)
+        raise RacingError(f"lane: unknown lane {which!r}; expected 'center', 'inner' or 'outer'")
+
+    def lane_lateral(self, which: LaneName, distance: ArrayLike) -> NDArray[np.float64]:
+        """Signed lateral offset (+ = left) of a lane's centre at arc length ``distance``."""
+        d = _real(distance)
+        if d is not None and math.isfinite(d) and which in ("inner", "outer"):
+            s1, t1 = self._locate_one(d)
+            row = self._rows[s1]
+            if (which == "inner") == self.inner_is_left:
+                return np.asarray(0.5 * (row[8] + t1 * row[9]))
+            return np.asarray(-0.5 * (row[10] + t1 * row[11]))
+        s, t = self._locate(distance)
+        if which == "center":
+            return np.zeros_like(t)
+        left = self._hwl0[s] + t * self._dhwl[s]
+        right = self._hwr0[s] + t * self._dhwr[s]
+        if which not in ("inner", "outer"):
+            raise RacingError(
+                f"lane_lateral: unknown lane {which!r}; expected 'center', 'inner' or 'outer'"
+            )
+        on_left = (which == "inner") == self.inner_is_left
+        return np.asarray(0.5 * left if on_left else -0.5 * right)
+
+    def sample_start_poses(
+        self,
+        rng: np.random.Generator,
+        n: int = 1,
+        *,
+        randomize: bool = True,
+        spacing: float = 0.6,
+        max_lateral_fraction: float = 0.3,
+    ) -> NDArray[np.float64]:
+        """Start poses (n, 3) of ``(x, y, yaw)``.
+
+        ``randomize=False``: a starting grid.  Car 0 is on the centre line at
+        waypoint 0 (n == 1) or, for several cars, in the left lane at waypoint 0;
+        car k is ``k * spacing`` metres behind it, alternating left / right lanes.
+        On an open track, which has nothing behind waypoint 0, the grid is shifted
+        forward so the last car sits at waypoint 0.
+
+        ``randomize=True``: arc positions uniform over the track, at least
+        ``spacing`` apart (see :meth:`_random_distances`), each with a lateral
+        offset uniform within ``max_lateral_fraction`` of the half-width on its side.
+        """
+        if n < 1:
+            raise RacingError(f"sample_start_poses: n must be >= 1, got {n}")
+        if spacing < 0:
+            raise RacingError(f"sample_start_poses: spacing must be >= 0, got {spacing}")
+        if not 0 <= max_lateral_fraction < 1:
+            raise RacingError(
+                "sample_start_poses: max_lateral_fraction must be in [0, 1), "
+                f"got {max_lateral_fraction}"
+            )
+        if not randomize:
+            needed = (n if self.closed else n - 1) * spacing
+            if n > 1 and needed > self.length:
+                raise RacingError(
+                    f"sample_start_poses: {n} cars {spacing} m apart do not fit on "
+                    f"{self.name!r} ({self.length:.2f} m)"
+                )
+            k = np.arange(n)
+            dist = -spacing * k if self.closed else spacing * (n - 1 - k)
+            if n == 1:
+                lat = np.zeros(1)
+            else:
+                lat_left = self.lane_lateral("inner" if self.inner_is_left else "outer", dist)
+                lat_right = self.lane_lateral("outer" if self.inner_is_left else "inner", dist)
+                lat = np.where(k % 2 == 0, lat_left, lat_right)
+        else:
+            dist = self._random_distances(rng, n, spacing)
+            s, t = self._locate(dist)
+            left = self._hwl0[s] + t * self._dhwl[s]
+            right = self._hwr0[s] + t * self._dhwr[s]
+            u = rng.uniform(-1.0, 1.0, size=n) * max_lateral_fraction
+            lat = np.where(u >= 0, u * left, u * right)
+        x, y, yaw = self.pose_at(dist, lat)
+        return np.stack([x, y, yaw], axis=-1)
+
+    def _random_distances(self, rng: np.random.Generator, n: int, spacing: float) -> NDArray:
+        """n arc positions, uniform over all placements at least ``spacing`` apart.
+
+        The classic construction: n sorted uniforms on the length left over after
+        reserving the gaps, the k-th shifted by k gaps; on a loop the whole set is
+        then rotated by a uniform offset (so the wrap-around gap is respected too).
+        Car order is shuffled.  On an open track the ends keep a car length free.
+        """
+        if self.closed:
+            lo, room = 0.0, self.length - n * spacing
+        else:
+            lo = min(_END_MARGIN, self.length / 4)
+            room = self.length - 2 * lo - (n - 1) * spacing
+        if room < 0:
+            raise RacingError(
+                f"sample_start_poses: {n} cars {spacing} m apart do not fit on "
+                f"{self.name!r} ({self.length:.2f} m)"
+            )
+        dist = lo + np.sort(rng.uniform(0.0, room, size=n)) + spacing * np.arange(n)
+        if self.closed:
+            dist = np.mod(dist + rng.uniform(0.0, self.length), self.length)
+        return np.asarray(rng.permutation(dist))
+
+
+def load_track(path: str | Path) -> Track:
+    """Load and validate a route ``.npy`` file; bad files raise :class:`TrackFormatError`."""
+    p = Path(path)
+    if p.suffix != ".npy":
+        raise TrackFormatError(f"{p}: not a .npy route file")
+    try:
+        data = np.load(p, allow_pickle=False)
+    except FileNotFoundError:
+        raise TrackFormatError(f"{p}: file not found") from None
+    except (OSError, ValueError, EOFError) as exc:
+        reason = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise TrackFormatError(f"{p}: unreadable .npy file ({reason})") from None
+    if not isinstance(data, np.ndarray) or not np.issubdtype(data.dtype, np.number):
+        raise TrackFormatError(f"{p}: expected a numeric array, got dtype {data.dtype}")
+    return Track.from_array(data, name=p.stem, source=str(p))
+
+
+def shipped_track_names() -> list[str]:
+    """Names of the tracks in the project's ``tracks/`` folder, sorted."""
+    return sorted(p.stem for p in _TRACKS_DIR.glob("*.npy"))
+
+
+def get_track(name_or_path: str | Path) -> Track:
+    """A shipped track by name (e.g. ``"oval"``) or any route file by path."""
+    text = str(name_or_path)
+    if text in shipped_track_names():
+        return load_track(_TRACKS_DIR / f"{text}.npy")
+    path = Path(name_or_path)
+    if path.suffix == ".npy" or path.exists():
+        return load_track(path)
+    raise RacingError(
+        f"unknown track {text!r}; available: {', '.join(shipped_track_names()) or '(none)'}"
+    )

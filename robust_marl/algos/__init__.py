@@ -1,0 +1,1 @@
+"""The learners: PPO and MADDPG (with TD3's fixes as options)."""

@@ -1,0 +1,438 @@
+"""PPO (Schulman et al. 2017) for continuous actions on Gymnasium vector envs.
+
+Gaussian policy with a state-independent log std; clipped surrogate
+objective, GAE(lambda) advantages, (optionally clipped) value loss, entropy
+bonus, gradient clipping, optional linear learning-rate annealing. Images go
+through the CNN encoder, vectors through an MLP; with
+``shared_encoder=True`` the policy and value heads share one encoder (cheaper
+for cameras).
+
+Vector envs must auto-reset in ``SAME_STEP`` mode (see
+:func:`make_vector_env`): the final observation of an episode then comes in
+``info["final_obs"]``, which the learner uses to bootstrap truncated episodes.
+Actions are sampled in the policy's unbounded space, clipped to [-1, 1] and
+rescaled to the env's ``Box``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import torch
+from gymnasium import spaces
+from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, VectorEnv
+from torch import nn
+
+from robust_marl.algos.maddpg import space_signature
+from robust_marl.common.checkpoint import (
+    check_match,
+    config_from_dict,
+    config_to_dict,
+    load_checkpoint,
+    load_module_state,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
+from robust_marl.common.nets import (
+    MLP,
+    ActionScaler,
+    CNNSpec,
+    ObsTensor,
+    build_encoder,
+    init_module,
+    obs_to_tensor,
+)
+from robust_marl.common.training import StepReport
+from robust_marl.errors import ConfigError
+
+
+def make_vector_env(
+    env_fns: Sequence[Callable[[], gym.Env]], asynchronous: bool = False
+) -> VectorEnv:
+    """A Sync (or Async) vector env in the ``SAME_STEP`` auto-reset mode PPO needs."""
+    if asynchronous:
+        return AsyncVectorEnv(list(env_fns), autoreset_mode=AutoresetMode.SAME_STEP)
+    return SyncVectorEnv(list(env_fns), autoreset_mode=AutoresetMode.SAME_STEP)
+
+
+@dataclass
+class PPOConfig:
+    """Hyper-parameters; a rollout is ``num_steps`` steps of every sub-env."""
+
+    num_steps: int = 128
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_coef: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    update_epochs: int = 10
+    num_minibatches: int = 4
+    lr: float = 3e-4
+    anneal_lr_steps: int = 0  # > 0: lr falls linearly to 0 over this many env steps
+    norm_adv: bool = True
+    clip_vloss: bool = True
+    hidden: tuple[int, ...] = (64, 64)
+    cnn: CNNSpec = field(default_factory=CNNSpec)
+    shared_encoder: bool = False
+    init_log_std: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("num_steps", "update_epochs", "num_minibatches"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"PPOConfig.{name} must be >= 1, got {getattr(self, name)}")
+        self.hidden = tuple(self.hidden)
+        self.cnn = CNNSpec.coerce(self.cnn)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> PPOConfig:
+        """Inverse of :func:`robust_marl.common.checkpoint.config_to_dict`."""
+        return config_from_dict(cls, d)
+
+
+class ActorCritic(nn.Module):
+    """Gaussian policy (mean head + free log std) and value head."""
+
+    def __init__(self, obs_space: spaces.Space, action_dim: int, cfg: PPOConfig) -> None:
+        super().__init__()
+        self.pi_encoder = build_encoder(obs_space, cfg.cnn)
+        self.v_encoder = None if cfg.shared_encoder else build_encoder(obs_space, cfg.cnn)
+        width = self.pi_encoder.out_dim
+        self.pi_head = MLP(width, cfg.hidden, action_dim)
+        self.v_head = MLP(width, cfg.hidden, 1)
+        self.log_std = nn.Parameter(torch.full((action_dim,), float(cfg.init_log_std)))
+
+    def dist_and_value(self, obs: ObsTensor) -> tuple[torch.distributions.Normal, torch.Tensor]:
+        feat = self.pi_encoder(obs)
+        v_feat = feat if self.v_encoder is None else self.v_encoder(obs)
+        mean = self.pi_head(feat)
+        dist = torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+        return dist, self.v_head(v_feat).squeeze(-1)
+
+    def value(self, obs: ObsTensor) -> torch.Tensor:
+        enc = self.pi_encoder if self.v_encoder is None else self.v_encoder
+        return self.v_head(enc(obs)).squeeze(-1)
+
+    def mean_action(self, obs: ObsTensor) -> torch.Tensor:
+        return self.pi_head(self.pi_encoder(obs))
+
+
+def _index_obs(obs: ObsTensor, idx: torch.Tensor | slice) -> ObsTensor:
+    if isinstance(obs, dict):
+        return {k: v[idx] for k, v in obs.items()}
+    return obs[idx]
+
+
+def _stack_obs(items: list[ObsTensor]) -> ObsTensor:
+    """(T items of (E, ...)) -> (T * E, ...)."""
+    first = items[0]
+    if isinstance(first, dict):
+        return {k: torch.cat([it[k] for it in items if isinstance(it, dict)]) for k in first}
+    return torch.cat([it for it in items if isinstance(it, torch.Tensor)])
+
+
+class PPO:
+    """PPO learner for one observation/action space and ``num_envs`` parallel envs.
+
+    Args:
+        obs_space: single-env observation space (vector Box, uint8 image Box or Dict).
+        action_space: single-env 1-d continuous ``Box``.
+        num_envs: width of the vector env it will collect from.
+        config: hyper-parameters.
+    """
+
+    kind = "PPO"
+
+    def __init__(
+        self,
+        obs_space: spaces.Space,
+        action_space: spaces.Space,
+        num_envs: int,
+        config: PPOConfig | None = None,
+    ) -> None:
+        self.config = cfg = config or PPOConfig()
+        if num_envs < 1:
+            raise ConfigError(f"num_envs must be >= 1, got {num_envs}")
+        self.obs_space = obs_space
+        self.action_space = action_space
+        self.num_envs = num_envs
+        self.scaler = ActionScaler(action_space)
+        self.batch_size = cfg.num_steps * num_envs
+        if self.batch_size < cfg.num_minibatches:
+            raise ConfigError("num_steps * num_envs must be >= num_minibatches")
+        self.rng = np.random.default_rng(cfg.seed)
+        self.torch_gen = torch.Generator().manual_seed(cfg.seed)
+        self._setup_model()
+        self.global_step = 0
+        self.updates = 0
+        self._obs: ObsTensor | None = None
+        self._env: Any = None
+        self._ep_return = np.zeros(num_envs)
+        self._ep_len = np.zeros(num_envs, dtype=np.int64)
+
+    def _setup_model(self) -> None:
+        """Build the actor-critic and its optimiser (``__init__`` stores the settings;
+        subclasses extend this after ``super()``, as in Stable-Baselines3)."""
+        cfg = self.config
+        self.net = ActorCritic(self.obs_space, self.scaler.dim, cfg)
+        init_module(self.net, self.torch_gen, orthogonal=True)
+        with torch.no_grad():  # small last layers: near-zero mean action, calm values
+            last = self.net.pi_head.net[-1]
+            assert isinstance(last, nn.Linear)
+            last.weight.mul_(0.01)
+        self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5, foreach=True)
+
+    @classmethod
+    def from_env(cls, env: VectorEnv, config: PPOConfig | None = None) -> PPO:
+        """Build for a Gymnasium vector env (use :func:`make_vector_env`)."""
+        mode = env.metadata.get("autoreset_mode")
+        if mode != AutoresetMode.SAME_STEP:
+            raise ConfigError(
+                f"PPO needs a vector env with autoreset_mode=SAME_STEP, got {mode}: "
+                "use robust_marl.algos.ppo.make_vector_env"
+            )
+        return cls(env.single_observation_space, env.single_action_space, env.num_envs, config)
+
+    # ------------------------------------------------------------ acting
+    def _tensor(self, obs: Any) -> ObsTensor:
+        return obs_to_tensor(self.obs_space, obs)
+
+    def act(self, obs: Any, explore: bool = False) -> np.ndarray:
+        """Env-scaled action for one (unbatched) observation."""
+        batch: Any
+        if isinstance(self.obs_space, spaces.Dict):
+            batch = {k: np.asarray(v)[None] for k, v in obs.items()}
+        else:
+            batch = np.asarray(obs)[None]
+        return self.act_batch(batch, explore)[0]
+
+    def act_batch(self, obs: Any, explore: bool = False) -> np.ndarray:
+        """Env-scaled actions for a batch of observations (mean action unless ``explore``)."""
+        with torch.no_grad():
+            t = self._tensor(obs)
+            if explore:
+                dist, _ = self.net.dist_and_value(t)
+                raw = dist.mean + dist.stddev * self._noise(dist.mean.shape)
+            else:
+                raw = self.net.mean_action(t)
+        return self.scaler.to_env(raw.numpy())
+
+    def _noise(self, shape: torch.Size) -> torch.Tensor:
+        return torch.randn(shape, generator=self.torch_gen)
+
+    # ------------------------------------------------------------ env loop
+    def setup(self, env: VectorEnv) -> None:
+        """Reset all sub-envs (seeded from the learner's RNG) unless already collecting from ``env``."""
+        if self._obs is not None and env is self._env:
+            return
+        self._env = env
+        obs, _ = env.reset(seed=int(self.rng.integers(2**31 - 1)))
+        self._obs = self._tensor(obs)
+        self._ep_return[:] = 0.0
+        self._ep_len[:] = 0
+
+    def _lr_now(self) -> float:
+        cfg = self.config
+        if cfg.anneal_lr_steps <= 0:
+            return cfg.lr
+        return cfg.lr * max(0.0, 1.0 - self.global_step / cfg.anneal_lr_steps)
+
+    def collect(self, env: VectorEnv) -> tuple[dict[str, Any], list[dict[str, float]]]:
+        """One rollout of ``num_steps`` vector steps with GAE advantages and returns."""
+        if self._obs is None:
+            self.setup(env)
+        cfg = self.config
+        T, E = cfg.num_steps, self.num_envs
+        obs_list: list[ObsTensor] = []
+        actions = torch.zeros(T, E, self.scaler.dim)
+        logps = torch.zeros(T, E)
+        values = torch.zeros(T, E)
+        rewards = torch.zeros(T, E)
+        dones = torch.zeros(T, E)
+        episodes: list[dict[str, float]] = []
+        for t in range(T):
+            assert self._obs is not None
+            obs_list.append(self._obs)
+            with torch.no_grad():
+                dist, value = self.net.dist_and_value(self._obs)
+                raw = dist.mean + dist.stddev * self._noise(dist.mean.shape)
+                logps[t] = dist.log_prob(raw).sum(-1)
+            actions[t] = raw
+            values[t] = value
+            next_obs, rew, term, trunc, info = env.step(self.scaler.to_env(raw.numpy()))
+            rew = np.asarray(rew, dtype=np.float64)
+            term, trunc = np.asarray(term, bool), np.asarray(trunc, bool)
+            self._ep_return += rew
+            self._ep_len += 1
+            boot = rew.copy()
+            final_mask = trunc & ~term
+            if final_mask.any():
+                # Truncated, not terminated: bootstrap from V(final obs).
+                if "final_obs" not in info:
+                    raise ConfigError(
+                        "vector env gave no info['final_obs']: use SAME_STEP autoreset"
+                    )
+                idx = np.flatnonzero(final_mask)
+                final = [info["final_obs"][i] for i in idx]
+                fobs: Any
+                if isinstance(self.obs_space, spaces.Dict):
+                    fobs = {k: np.stack([f[k] for f in final]) for k in self.obs_space.spaces}
+                else:
+                    fobs = np.stack(final)
+                with torch.no_grad():
+                    v_final = self.net.value(self._tensor(fobs)).numpy()
+                boot[idx] += cfg.gamma * v_final
+            rewards[t] = torch.as_tensor(boot, dtype=torch.float32)
+            done = term | trunc
+            dones[t] = torch.as_tensor(done, dtype=torch.float32)
+            for i in np.flatnonzero(done):
+                episodes.append(
+                    {"return": float(self._ep_return[i]), "length": float(self._ep_len[i])}
+                )
+                self._ep_return[i] = 0.0
+                self._ep_len[i] = 0
+            self._obs = self._tensor(next_obs)
+        with torch.no_grad():
+            assert self._obs is not None
+            next_value = self.net.value(self._obs)
+        adv = torch.zeros(T, E)
+        last = torch.zeros(E)
+        for t in reversed(range(T)):
+            nv = next_value if t == T - 1 else values[t + 1]
+            nonterminal = 1.0 - dones[t]
+            delta = rewards[t] + cfg.gamma * nv * nonterminal - values[t]
+            last = delta + cfg.gamma * cfg.gae_lambda * nonterminal * last
+            adv[t] = last
+        self.global_step += T * E
+        data = {
+            "obs": _stack_obs(obs_list),
+            "actions": actions.reshape(T * E, -1),
+            "logp": logps.reshape(-1),
+            "values": values.reshape(-1),
+            "adv": adv.reshape(-1),
+            "returns": (adv + values).reshape(-1),
+        }
+        return data, episodes
+
+    def update(self, data: Mapping[str, Any]) -> dict[str, float]:
+        """Clipped-PPO epochs over one rollout."""
+        cfg = self.config
+        for g in self.opt.param_groups:
+            g["lr"] = self._lr_now()
+        n = self.batch_size
+        mb = n // cfg.num_minibatches
+        stats: dict[str, list[float]] = {
+            k: [] for k in ("policy", "value", "entropy", "approx_kl", "clipfrac")
+        }
+        for _ in range(cfg.update_epochs):
+            perm = torch.as_tensor(self.rng.permutation(n))
+            for start in range(0, mb * cfg.num_minibatches, mb):
+                idx = perm[start : start + mb]
+                dist, value = self.net.dist_and_value(_index_obs(data["obs"], idx))
+                logp = dist.log_prob(data["actions"][idx]).sum(-1)
+                log_ratio = logp - data["logp"][idx]
+                ratio = log_ratio.exp()
+                adv = data["adv"][idx]
+                if cfg.norm_adv and adv.numel() > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                pg = torch.max(
+                    -adv * ratio, -adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
+                ).mean()
+                ret = data["returns"][idx]
+                if cfg.clip_vloss:
+                    old_v = data["values"][idx]
+                    v_clip = old_v + (value - old_v).clamp(-cfg.clip_coef, cfg.clip_coef)
+                    v_loss = 0.5 * torch.max((value - ret) ** 2, (v_clip - ret) ** 2).mean()
+                else:
+                    v_loss = 0.5 * ((value - ret) ** 2).mean()
+                entropy = dist.entropy().sum(-1).mean()
+                loss = pg - cfg.ent_coef * entropy + cfg.vf_coef * v_loss
+                self.opt.zero_grad(set_to_none=True)
+                loss.backward()
+                if cfg.max_grad_norm > 0:
+                    nn.utils.clip_grad_norm_(self.net.parameters(), cfg.max_grad_norm, foreach=True)
+                self.opt.step()
+                with torch.no_grad():
+                    stats["policy"].append(pg.item())
+                    stats["value"].append(v_loss.item())
+                    stats["entropy"].append(entropy.item())
+                    stats["approx_kl"].append(((ratio - 1) - log_ratio).mean().item())
+                    stats["clipfrac"].append(
+                        ((ratio - 1).abs() > cfg.clip_coef).float().mean().item()
+                    )
+        self.updates += 1
+        out = {f"losses/{k}": float(np.mean(v)) for k, v in stats.items()}
+        out["charts/learning_rate"] = self.opt.param_groups[0]["lr"]
+        out["charts/action_std"] = self.net.log_std.detach().exp().mean().item()
+        return out
+
+    def advance(self, env: VectorEnv) -> StepReport:
+        """One rollout and one PPO update."""
+        data, episodes = self.collect(env)
+        metrics = self.update(data)
+        return StepReport(steps=self.batch_size, episodes=episodes, metrics=metrics)
+
+    # ------------------------------------------------------------ checkpoints
+    def signature(self) -> dict[str, Any]:
+        """Spaces and env count this learner was built for."""
+        return {
+            "obs": space_signature(self.obs_space),
+            "act": space_signature(self.action_space),
+            "num_envs": self.num_envs,
+        }
+
+    def state_dict(self) -> dict[str, Any]:
+        """Network, optimiser, RNGs and counters."""
+        return {
+            "net": self.net.state_dict(),
+            "optimizer": self.opt.state_dict(),
+            "rng": rng_state(self.rng),
+            "torch_rng": self.torch_gen.get_state(),
+            "global_step": self.global_step,
+            "updates": self.updates,
+        }
+
+    def save(self, path: str | os.PathLike[str], include_buffer: bool = True) -> Path:
+        """Atomic checkpoint. A resumed run restarts the envs (fresh episodes).
+
+        PPO keeps no replay: ``include_buffer`` is accepted so that every learner
+        saves alike."""
+        return save_checkpoint(
+            path,
+            {
+                "kind": self.kind,
+                "config": config_to_dict(self.config),
+                "signature": self.signature(),
+                "state": self.state_dict(),
+            },
+        )
+
+    def load(self, path: str | os.PathLike[str]) -> None:
+        """Restore a checkpoint written by :meth:`save` for the same config and spaces."""
+        data = load_checkpoint(path, self.kind)
+        check_match(path, "config", data["config"], config_to_dict(self.config))
+        check_match(path, "spaces", data["signature"], self.signature())
+        st = data["state"]
+        load_module_state(path, "net", self.net, st["net"])
+        self.opt.load_state_dict(st["optimizer"])
+        set_rng_state(self.rng, st["rng"])
+        self.torch_gen.set_state(st["torch_rng"])
+        self.global_step = int(st["global_step"])
+        self.updates = int(st["updates"])
+        self._obs = None
+
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike[str], env: VectorEnv) -> PPO:
+        """Rebuild for ``env`` from a checkpoint's own config, then load it."""
+        data = load_checkpoint(path, cls.kind)
+        learner = cls.from_env(env, PPOConfig.from_dict(data["config"]))
+        learner.load(path)
+        return learner

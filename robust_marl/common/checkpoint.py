@@ -1,0 +1,182 @@
+"""Checkpoint files: atomic writes, safe loads, clear errors.
+
+A checkpoint is a ``dict`` of tensors and primitive containers only, so it
+loads with ``torch.load(..., weights_only=True)``::
+
+    {"format": "robust_marl.common.checkpoint", "version": 1, "kind": "MADDPG",
+     "config": {...}, "signature": {...}, "state": {...}}
+
+``config`` is the learner's config as a plain dict, ``signature`` describes
+the spaces (shapes) the learner was built for, ``state`` holds state dicts,
+optimiser states and RNG states. A SHA-256 ``digest`` over everything else
+catches damage inside tensor data, which the zip container alone does not. Writing goes to a temporary file in the same
+directory followed by ``os.replace``, so an interrupted save never destroys
+the previous checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import os
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import numpy as np
+import torch
+from torch import nn
+
+from robust_marl.errors import ConfigError
+
+FORMAT = "robust_marl.common.checkpoint"
+VERSION = 1
+
+
+T = TypeVar("T")
+
+
+def save_checkpoint(path: str | os.PathLike[str], payload: Mapping[str, Any]) -> Path:
+    """Write ``payload`` (plus format tag) to ``path`` atomically; returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data: dict[str, Any] = {"format": FORMAT, "version": VERSION, **payload}
+    data["digest"] = digest(data)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            torch.save(data, fh)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return path
+
+
+def load_checkpoint(path: str | os.PathLike[str], kind: str | None = None) -> dict[str, Any]:
+    """Read a checkpoint; a missing, corrupt or foreign file raises a one-line ``ValueError``."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"{path}: checkpoint file not found")
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for damaged files
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"{path}: corrupt or unreadable checkpoint ({msg})") from exc
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ConfigError(f"{path}: not a robust_marl checkpoint")
+    if data.get("version") != VERSION:
+        raise ConfigError(f"{path}: checkpoint version {data.get('version')}, expected {VERSION}")
+    stored = data.pop("digest", None)
+    if stored != digest(data):
+        raise ConfigError(f"{path}: corrupt checkpoint (content digest does not match)")
+    if kind is not None and data.get("kind") != kind:
+        raise ConfigError(f"{path}: checkpoint is for {data.get('kind')!r}, expected {kind!r}")
+    return data
+
+
+def digest(obj: Any) -> str:
+    """SHA-256 over a structure of dicts, lists, tensors and primitives (key order free)."""
+    h = hashlib.sha256()
+
+    def feed(x: Any) -> None:
+        if isinstance(x, torch.Tensor):
+            t = x.detach().cpu().contiguous()
+            h.update(f"T{t.dtype}{tuple(t.shape)}".encode())
+            if t.numel():  # an empty tensor has no bytes (and may not be viewable)
+                h.update(t.reshape(-1).view(torch.uint8).numpy().tobytes())
+        elif isinstance(x, dict):
+            h.update(b"D")
+            for k in sorted(x, key=repr):
+                h.update(repr(k).encode())
+                feed(x[k])
+        elif isinstance(x, list | tuple):
+            h.update(b"L%d" % len(x))
+            for v in x:
+                feed(v)
+        else:
+            h.update(repr(x).encode())
+
+    feed(obj)
+    return h.hexdigest()
+
+
+def config_to_dict(config: Any) -> dict[str, Any]:
+    """A dataclass config as plain primitives (tuples become lists)."""
+
+    def plain(v: Any) -> Any:
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, tuple | list):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {str(k): plain(x) for k, x in v.items()}
+        return v
+
+    return plain(config)
+
+
+def config_from_dict(cls: type[T], d: Mapping[str, Any]) -> T:
+    """Inverse of :func:`config_to_dict` for a dataclass config (lists become tuples);
+    an unknown key is a clear error."""
+    names = {f.name for f in dataclasses.fields(cls)}  # type: ignore[arg-type]
+    unknown = set(d) - names
+    if unknown:
+        raise ConfigError(f"unknown {cls.__name__} keys: {sorted(unknown)}")
+    return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})
+
+
+def check_match(path: str | os.PathLike[str], what: str, saved: Any, current: Any) -> None:
+    """Raise a ``ValueError`` naming the first differing key of two plain structures."""
+
+    def walk(a: Any, b: Any, where: str) -> str | None:
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k in sorted(set(a) | set(b)):
+                if k not in a or k not in b:
+                    return f"{where}{k}: present in only one"
+                diff = walk(a[k], b[k], f"{where}{k}.")
+                if diff:
+                    return diff
+            return None
+        if isinstance(a, list | tuple) and isinstance(b, list | tuple):
+            if len(a) != len(b):
+                return f"{where.rstrip('.')}: {list(a)} != {list(b)}"
+            for i, (x, y) in enumerate(zip(a, b, strict=True)):
+                diff = walk(x, y, f"{where}{i}.")
+                if diff:
+                    return diff
+            return None
+        return None if a == b else f"{where.rstrip('.')}: checkpoint {a!r} != {b!r}"
+
+    diff = walk(saved, current, "")
+    if diff:
+        raise ConfigError(f"{path}: {what} mismatch at {diff}")
+
+
+def load_module_state(
+    path: str | os.PathLike[str], name: str, module: nn.Module, sd: Mapping[str, Any]
+) -> None:
+    """``module.load_state_dict`` with a one-line error naming the module and tensor."""
+    own = module.state_dict()
+    for key in sorted(set(own) | set(sd)):
+        if key not in sd or key not in own:
+            raise ConfigError(f"{path}: {name}: parameter {key!r} missing on one side")
+        if tuple(own[key].shape) != tuple(sd[key].shape):
+            raise ConfigError(
+                f"{path}: {name}.{key}: shape {tuple(sd[key].shape)} in checkpoint, "
+                f"{tuple(own[key].shape)} in model"
+            )
+    module.load_state_dict(dict(sd))
+
+
+def rng_state(rng: np.random.Generator) -> dict[str, Any]:
+    """A numpy Generator's bit-generator state (plain ints and strings)."""
+    return dict(rng.bit_generator.state)
+
+
+def set_rng_state(rng: np.random.Generator, state: Mapping[str, Any]) -> None:
+    """Restore a state from :func:`rng_state`."""
+    rng.bit_generator.state = dict(state)

@@ -1,0 +1,255 @@
+"""The step-budget training loop and its callbacks.
+
+Every learner implements the small :class:`Learner` protocol: ``setup(env)``
+prepares a run (resetting the env from the learner's own RNG), and
+``advance(env)`` collects some env steps (one joint step for MADDPG, one
+rollout for PPO), updates, and returns a :class:`StepReport`. The loop::
+
+    result = train(learner, env, total_steps=50_000,
+                   callbacks=[MetricsLogger(every=1000, path="metrics.jsonl"),
+                              EvalCallback(lambda l: {"return": ...}, every=5000),
+                              CheckpointCallback("runs/x/ckpt.pt", every=10_000)],
+                   progress=True)
+
+``total_steps`` counts env steps since the learner was created, so a learner
+restored from a checkpoint continues to the same budget. Metric names are
+namespaced: ``charts/episodic_return``, ``charts/episodic_length``,
+``losses/critic``, ``losses/actor``, ``eval/<name>``, ...
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Protocol
+
+from tqdm import tqdm
+
+from robust_marl.errors import ConfigError
+
+
+@dataclass
+class StepReport:
+    """What one ``advance`` did: env steps taken, episodes finished, scalar metrics."""
+
+    steps: int
+    episodes: list[dict[str, float]] = field(default_factory=list)
+    metrics: dict[str, float] = field(default_factory=dict)
+
+
+class Learner(Protocol):
+    """What :func:`train` needs from a learner."""
+
+    global_step: int
+
+    def setup(self, env: Any) -> None:
+        """Prepare to collect from ``env`` (reset it, seeded from the learner's RNG)."""
+
+    def advance(self, env: Any) -> StepReport:
+        """Collect env steps, update, report."""
+
+    def save(self, path: str | os.PathLike[str], include_buffer: bool = True) -> Path:
+        """Write a checkpoint (``include_buffer=False``: without any replay memory)."""
+
+
+@dataclass
+class TrainContext:
+    """Shared by the loop and its callbacks; a callback may set ``stop``."""
+
+    learner: Learner
+    env: Any
+    total_steps: int
+    start_time: float
+    stop: bool = False
+    last: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def step(self) -> int:
+        return self.learner.global_step
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start_time
+
+
+class Callback:
+    """Base class; override what you need."""
+
+    def on_start(self, ctx: TrainContext) -> None:
+        """Before the first ``advance``."""
+
+    def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        """After every ``advance``."""
+
+    def on_end(self, ctx: TrainContext) -> None:
+        """After the budget is spent (or a callback stopped the run)."""
+
+
+def crossed(prev_step: int, step: int, every: int) -> bool:
+    """True if a multiple of ``every`` lies in (prev_step, step]."""
+    return every > 0 and step // every > prev_step // every
+
+
+def episode_metrics(episodes: Sequence[dict[str, float]]) -> dict[str, float]:
+    """Mean of each episode statistic, as ``charts/episodic_<name>``."""
+    if not episodes:
+        return {}
+    keys = sorted({k for e in episodes for k in e})
+    return {
+        f"charts/episodic_{k}": float(sum(e[k] for e in episodes if k in e))
+        / sum(1 for e in episodes if k in e)
+        for k in keys
+    }
+
+
+class MetricsLogger(Callback):
+    """Aggregates metrics and episode statistics; emits a row every ``every`` steps.
+
+    Rows (dicts with ``global_step``, ``time`` and the metrics averaged since the
+    last row) are kept in ``rows``, appended as JSON lines to ``path`` if given,
+    and passed to ``sink`` if given (for example ``print``).
+    """
+
+    def __init__(
+        self,
+        every: int = 1000,
+        path: str | os.PathLike[str] | None = None,
+        sink: Callable[[dict[str, float]], None] | None = None,
+    ) -> None:
+        self.every = every
+        self.path = Path(path) if path is not None else None
+        self.sink = sink
+        self.rows: list[dict[str, float]] = []
+        self._sums: dict[str, float] = {}
+        self._counts: dict[str, int] = {}
+        self._episodes: list[dict[str, float]] = []
+
+    def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        for k, v in report.metrics.items():
+            if math.isfinite(v):
+                self._sums[k] = self._sums.get(k, 0.0) + v
+                self._counts[k] = self._counts.get(k, 0) + 1
+        self._episodes.extend(report.episodes)
+        if crossed(ctx.step - report.steps, ctx.step, self.every):
+            self.flush(ctx)
+
+    def on_end(self, ctx: TrainContext) -> None:
+        if self._counts or self._episodes:
+            self.flush(ctx)
+
+    def flush(self, ctx: TrainContext) -> None:
+        row: dict[str, float] = {"global_step": float(ctx.step), "time": ctx.elapsed}
+        row.update({k: self._sums[k] / self._counts[k] for k in sorted(self._sums)})
+        row.update(episode_metrics(self._episodes))
+        row["charts/sps"] = ctx.step / max(ctx.elapsed, 1e-9)
+        self._sums, self._counts, self._episodes = {}, {}, []
+        self.rows.append(row)
+        ctx.last.update(row)
+        if self.path is not None:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with self.path.open("a") as fh:
+                fh.write(json.dumps(row) + "\n")
+        if self.sink is not None:
+            self.sink(row)
+
+
+class EvalCallback(Callback):
+    """Calls ``evaluate(learner) -> {name: value}`` every ``every`` steps (and at the end).
+
+    Results are stored in ``history`` as ``(step, {"eval/<name>": value})``.
+    ``stop_when(results)`` returning True ends training early (for example
+    "first evaluation lap").
+    """
+
+    def __init__(
+        self,
+        evaluate: Callable[[Any], dict[str, float]],
+        every: int,
+        stop_when: Callable[[dict[str, float]], bool] | None = None,
+        at_end: bool = True,
+    ) -> None:
+        self.evaluate = evaluate
+        self.every = every
+        self.stop_when = stop_when
+        self.at_end = at_end
+        self.history: list[tuple[int, dict[str, float]]] = []
+
+    def _run(self, ctx: TrainContext) -> None:
+        results = {f"eval/{k}": float(v) for k, v in self.evaluate(ctx.learner).items()}
+        self.history.append((ctx.step, results))
+        ctx.last.update(results)
+        if self.stop_when is not None and self.stop_when(results):
+            ctx.stop = True
+
+    def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        if crossed(ctx.step - report.steps, ctx.step, self.every):
+            self._run(ctx)
+
+    def on_end(self, ctx: TrainContext) -> None:
+        if self.at_end and (not self.history or self.history[-1][0] != ctx.step):
+            self._run(ctx)
+
+
+class CheckpointCallback(Callback):
+    """``learner.save(path)`` every ``every`` steps and at the end (atomic writes)."""
+
+    def __init__(self, path: str | os.PathLike[str], every: int, at_end: bool = True) -> None:
+        self.path = Path(path)
+        self.every = every
+        self.at_end = at_end
+        self.saved_at: list[int] = []
+
+    def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        if crossed(ctx.step - report.steps, ctx.step, self.every):
+            ctx.learner.save(self.path)
+            self.saved_at.append(ctx.step)
+
+    def on_end(self, ctx: TrainContext) -> None:
+        if self.at_end and (not self.saved_at or self.saved_at[-1] != ctx.step):
+            ctx.learner.save(self.path)
+            self.saved_at.append(ctx.step)
+
+
+@dataclass
+class TrainResult:
+    """Steps reached, wall time, whether a callback stopped early, last logged values."""
+
+    global_step: int
+    seconds: float
+    stopped_early: bool
+    last: dict[str, float]
+
+
+def train(
+    learner: Learner,
+    env: Any,
+    total_steps: int,
+    callbacks: Sequence[Callback] = (),
+    progress: bool = False,
+) -> TrainResult:
+    """Run ``learner`` on ``env`` until ``learner.global_step >= total_steps``."""
+    if total_steps < 0:
+        raise ConfigError(f"total_steps must be >= 0, got {total_steps}")
+    ctx = TrainContext(learner, env, total_steps, time.perf_counter())
+    learner.setup(env)
+    for cb in callbacks:
+        cb.on_start(ctx)
+    bar = tqdm(total=total_steps, initial=learner.global_step, disable=not progress, unit="step")
+    try:
+        while learner.global_step < total_steps and not ctx.stop:
+            report = learner.advance(env)
+            for cb in callbacks:
+                cb.on_report(ctx, report)
+            bar.update(report.steps)
+            if progress and report.episodes:
+                bar.set_postfix(episode_metrics(report.episodes), refresh=False)
+    finally:
+        bar.close()
+    for cb in callbacks:
+        cb.on_end(ctx)
+    return TrainResult(learner.global_step, ctx.elapsed, ctx.stop, dict(ctx.last))

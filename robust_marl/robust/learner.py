@@ -1,0 +1,271 @@
+"""Robust actor-critic (the slides' Algorithm 1) on top of :class:`~robust_marl.algos.maddpg.MADDPG`.
+
+The reward of learner ``i`` is uncertain. The env reports, every step, a
+vector of named reward *terms* ``t`` (``info[agent]["reward_terms"]``) and its
+own reward is a weighting ``w_nominal . t``; the uncertainty set is a set of
+weightings ``W_i`` around that nominal one. Three kinds of set:
+
+* :class:`HullWeightSet`: the convex hull of K candidate weightings (for
+  example the customised rewards of K arenas);
+* :class:`BoxWeightSet`: per-term intervals ``nominal +- radius``;
+* :class:`BallWeightSet`: an L2 ball ``||(w - nominal) / scale|| <= radius``
+  (an ellipsoid when the per-term scales differ; scale 0 pins a term).
+
+Every set gives the exact worst case ``min_{w in W} w . t`` of a term vector
+(for evaluation and tests) and a differentiable map from an unconstrained
+vector to a point of the set (softmax weights over the hull's vertices,
+tanh-scaled box, scaled projection onto the ball), so a *nature* network
+``pi^{0,i}: s -> W_i`` on the centralised state can never leave the set.
+
+:class:`RobustMADDPG` is MADDPG with, per learner ``i``:
+
+* critic target ``y = pi^{0,i}(s) . t_i + gamma * Q'_i(s', a')`` (the buffer
+  stores the term vectors, not one scalar);
+* the actor ascends ``Q_i`` exactly as in MADDPG;
+* nature descends on the reward it picks, ``mean_batch pi^{0,i}(s) . t_i``,
+  with its own learning rate ``nature_lr`` and period ``nature_every``, so the
+  critic can run on the faster timescale (``critic_lr`` > ``actor_lr``,
+  ``nature_lr``).
+
+With every set shrunk to its nominal point it *is* MADDPG: the rewards are
+computed in float64 in the env's term order, as the env computes its own
+weighted sum, so they equal the stored scalar rewards bit for bit, and the
+nature networks draw from their own torch generator.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from torch import nn
+
+from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.common.buffers import ExtraSpecs, MultiAgentBatch
+from robust_marl.common.checkpoint import load_checkpoint
+from robust_marl.common.nets import ObsTensor, init_module
+from robust_marl.errors import ConfigError
+from robust_marl.robust.nature import NATURE_OUT_SCALE, NatureNet
+from robust_marl.robust.weight_sets import (
+    FloatArray,
+    WeightSet,
+    check_term_names,
+    make_weight_set,
+    weighted_sum,
+)
+
+__all__ = ["RobustMADDPG", "RobustMADDPGConfig"]
+
+#: Offset of the nature networks' torch seed from the learner's seed: their own
+#: stream, so adding natures leaves the actors' and critics' initialisation alone.
+NATURE_SEED_OFFSET = 7_919
+
+
+@dataclass
+class RobustMADDPGConfig(MADDPGConfig):
+    """MADDPG's config plus the reward model and the natures.
+
+    ``term_names`` are the reward terms the weights apply to, in the env's
+    order (racing: a subsequence of ``racing.rewards.TERM_NAMES``);
+    ``nominal_weights`` the env's own weighting; ``uncertainty`` the set of
+    every learning agent (see :func:`make_weight_set`), ``agent_uncertainty``
+    per-agent overrides. ``terms_key`` is where each agent's info holds its
+    term table. Timescales: the critic should be fastest (``critic_lr``),
+    actors (``actor_lr``) and natures (``nature_lr``, one step every
+    ``nature_every`` updates) slower.
+    """
+
+    term_names: tuple[str, ...] = ()
+    nominal_weights: dict[str, float] = field(default_factory=dict)
+    uncertainty: dict[str, Any] = field(default_factory=lambda: {"kind": "nominal"})
+    agent_uncertainty: dict[str, dict[str, Any]] = field(default_factory=dict)
+    nature_lr: float = 3e-4
+    nature_hidden: tuple[int, ...] = (64, 64)
+    nature_every: int = 1
+    nature_optimizer: str = "adam"  # "adam", or "sgd": steps shrink with the gradient at the saddle
+    terms_key: str = "reward_terms"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.term_names = check_term_names(self.term_names)
+        self.nature_hidden = tuple(self.nature_hidden)
+        self.nominal_weights = {str(k): float(v) for k, v in self.nominal_weights.items()}
+        if not self.nature_lr > 0:
+            raise ConfigError(f"RobustMADDPGConfig.nature_lr must be > 0, got {self.nature_lr}")
+        if self.nature_every < 1:
+            raise ConfigError(
+                f"RobustMADDPGConfig.nature_every must be >= 1, got {self.nature_every}"
+            )
+        if self.nature_optimizer not in ("adam", "sgd"):
+            raise ConfigError(
+                f"nature_optimizer must be 'adam' or 'sgd', got {self.nature_optimizer!r}"
+            )
+        for spec in (self.uncertainty, *self.agent_uncertainty.values()):
+            make_weight_set(spec, self.term_names, self.nominal_weights)  # validates
+
+    def weight_set(self, agent: str) -> WeightSet:
+        """The uncertainty set of ``agent``."""
+        spec = self.agent_uncertainty.get(agent, self.uncertainty)
+        return make_weight_set(spec, self.term_names, self.nominal_weights)
+
+
+class RobustMADDPG(MADDPG):
+    """MADDPG whose critics regress on a nature's worst-case reward (module docstring).
+
+    Build it like MADDPG, with a :class:`RobustMADDPGConfig`::
+
+        cfg = RobustMADDPGConfig(critic_input="state", term_names=("progress", "center", "crash"),
+                                 nominal_weights={"progress": 1, "center": 0.1, "crash": -5},
+                                 uncertainty={"kind": "hull", "vertices": {...}})
+        learner = RobustMADDPG.from_env(env, cfg)
+        train(learner, env, total_steps=...)
+    """
+
+    kind = "RobustMADDPG"
+    config: RobustMADDPGConfig
+
+    def __init__(
+        self,
+        agents: Sequence[str],
+        obs_spaces: Mapping[str, spaces.Space],
+        action_spaces: Mapping[str, spaces.Space],
+        config: MADDPGConfig | None = None,
+        state_space: spaces.Space | None = None,
+    ) -> None:
+        if not isinstance(config, RobustMADDPGConfig):
+            raise ConfigError("RobustMADDPG needs a RobustMADDPGConfig (term names, nominal, set)")
+        unknown = sorted(set(config.agent_uncertainty) - set(agents))
+        if unknown:
+            raise ConfigError(
+                f"agent_uncertainty names unknown agents {unknown}; agents: {list(agents)}"
+            )
+        super().__init__(agents, obs_spaces, action_spaces, config, state_space)
+
+    @property
+    def term_names(self) -> tuple[str, ...]:
+        """The reward terms the weights apply to, in the env's order."""
+        return self.config.term_names
+
+    def _setup_model(self) -> None:
+        """MADDPG's networks and buffer, then one nature network per learner."""
+        super()._setup_model()
+        cfg = self.config
+        self.weight_sets: dict[str, WeightSet] = {a: cfg.weight_set(a) for a in self.learning}
+        self.nature_gen = torch.Generator().manual_seed(cfg.seed + NATURE_SEED_OFFSET)
+        inputs: list[spaces.Space] = (
+            [self.obs_spaces[a] for a in self.agents]
+            if self.state_space is None
+            else [self.state_space]
+        )
+        self.natures: dict[str, NatureNet] = {}
+        self.nature_opts: dict[str, torch.optim.Optimizer] = {}
+        for a in self.learning:
+            net = NatureNet(inputs, self.weight_sets[a], cfg.nature_hidden, cfg.cnn)
+            init_module(net, self.nature_gen)
+            with torch.no_grad():
+                last = net.head.net[-1]
+                assert isinstance(last, nn.Linear)
+                last.weight.mul_(NATURE_OUT_SCALE)
+                last.bias.mul_(NATURE_OUT_SCALE)
+            self.natures[a] = net
+            self.nature_opts[a] = (
+                torch.optim.Adam(net.parameters(), lr=cfg.nature_lr, foreach=True)
+                if cfg.nature_optimizer == "adam"
+                else torch.optim.SGD(net.parameters(), lr=cfg.nature_lr, foreach=True)
+            )
+
+    # ------------------------------------------------------------ buffer hooks
+    def extra_specs(self) -> ExtraSpecs:
+        """The buffer stores each agent's term vector, float64 (see :func:`weighted_sum`)."""
+        return {"terms": ((len(self.term_names),), np.float64)}
+
+    def extras_from_infos(self, infos: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
+        """Each agent's ``info[terms_key]`` table as a vector in ``term_names`` order."""
+        key = self.config.terms_key
+        out: dict[str, Any] = {}
+        for a in self.agents:
+            table = infos.get(a, {}).get(key) if isinstance(infos.get(a), Mapping) else None
+            if not isinstance(table, Mapping):
+                raise ConfigError(f"info[{a!r}] has no {key!r} table of reward terms")
+            missing = [k for k in self.term_names if k not in table]
+            if missing:
+                raise ConfigError(f"info[{a!r}][{key!r}] lacks term(s) {missing}")
+            out[a] = np.array([float(table[k]) for k in self.term_names], np.float64)
+        return {"terms": out}
+
+    # ------------------------------------------------------------ robust pieces
+    def nature_inputs(self, batch: MultiAgentBatch) -> list[ObsTensor]:
+        """Nature sees the critics' centralised input at ``s``."""
+        return self.critic_inputs(batch, nxt=False)
+
+    def nature_weights(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
+        """Nature's weightings ``(B, dim)`` for ``agent`` on ``batch`` (with gradient)."""
+        return self.natures[agent](self.nature_inputs(batch))
+
+    def reward_for(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
+        """Nature's reward ``pi^{0,i}(s) . t_i``, no gradient, float32 like the stored rewards."""
+        with torch.no_grad():
+            w = self.nature_weights(batch, agent)
+            return weighted_sum(w, batch.extras["terms"][agent]).float()
+
+    def nature_loss(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
+        """Mean reward nature picks; nature descends on it."""
+        w = self.nature_weights(batch, agent)
+        return weighted_sum(w, batch.extras["terms"][agent]).mean()
+
+    def update_agent(
+        self,
+        batch: MultiAgentBatch,
+        agent: str,
+        next_actions: Mapping[str, torch.Tensor] | None = None,
+    ) -> dict[str, float]:
+        """MADDPG's critic and actor steps, then (every ``nature_every`` updates) nature's."""
+        metrics = super().update_agent(batch, agent, next_actions)
+        if self.updates % self.config.nature_every == 0:
+            loss = self.nature_loss(batch, agent)
+            self._step(self.nature_opts[agent], loss, self._params[f"nature/{agent}"])
+            metrics[f"losses/nature/{agent}"] = float(loss.item())
+        return metrics
+
+    def nature_point(self, agent: str, centralised: Sequence[Any]) -> FloatArray:
+        """Nature's weighting for one centralised input (``[state]`` or all observations)."""
+        parts: list[ObsTensor] = []
+        spaces_ = (
+            [self.obs_spaces[a] for a in self.agents]
+            if self.state_space is None
+            else [self.state_space]
+        )
+        for sp, x in zip(spaces_, centralised, strict=True):
+            parts.append(
+                {k: torch.as_tensor(np.asarray(v))[None] for k, v in x.items()}
+                if isinstance(sp, spaces.Dict)
+                else torch.as_tensor(np.asarray(x))[None]
+            )
+        with torch.no_grad():
+            return self.natures[agent](parts)[0].numpy()
+
+    # ------------------------------------------------------------ checkpoints
+    def _modules(self) -> dict[str, nn.Module]:
+        mods = super()._modules()
+        mods.update({f"nature/{a}": m for a, m in self.natures.items()})
+        return mods
+
+    def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
+        opts = super()._optimizers()
+        opts.update({f"nature/{a}": o for a, o in self.nature_opts.items()})
+        return opts
+
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike[str], env: Any) -> RobustMADDPG:
+        """Rebuild for ``env`` from a checkpoint's own config, then load it."""
+        data = load_checkpoint(path, cls.kind)
+        cfg = RobustMADDPGConfig.from_dict(data["config"])
+        learner = cls.from_env(env, cfg)
+        assert isinstance(learner, RobustMADDPG)
+        learner.load(path)
+        return learner

@@ -1,0 +1,59 @@
+"""Box features appended to the state vector (stage 1 from the state vector)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from racing import make_env
+from racing.envs.object_features import ObjectFeatures
+from racing.sensing.features import CAR_FEATURE_DIM
+
+
+def test_the_nearest_boxes_ahead_are_reported_along_the_track_and_across_it() -> None:
+    base = make_env(
+        "object_avoidance",
+        track="oval",
+        observation="state",
+        random_start=False,
+        obstacles={
+            "placement": "explicit",
+            "positions": [[10.0, "inner"], [20.0, "outer"], [70.0, "inner"]],
+        },
+    )
+    env = ObjectFeatures(base, k=2, horizon=4.0)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (CAR_FEATURE_DIM + 6,) and env.observation_space.contains(obs)
+    track = base.track
+    feats = obs[CAR_FEATURE_DIM:].reshape(2, 3)
+    here = float(track.project(np.array(track.center[0])).projection_distance)
+    # Box 1 at 10 % of the lap, box 2 at 20 %: both within 4 m of the start on the 18 m oval.
+    for slot, pct in enumerate((10.0, 20.0)):
+        ahead = pct / 100.0 * track.length - here
+        assert feats[slot, 0] == pytest.approx(ahead / 4.0, abs=0.03)
+        assert feats[slot, 2] == 1.0
+    inner_sign = 1.0 if track.inner_is_left else -1.0
+    assert np.sign(feats[0, 1]) == inner_sign and np.sign(feats[1, 1]) == -inner_sign
+    assert 0.3 < abs(feats[0, 1]) < 0.7  # a lane is half way to the border
+    env.close()
+
+
+def test_no_box_within_the_horizon_gives_empty_slots() -> None:
+    base = make_env(
+        "object_avoidance",
+        track="oval",
+        observation="state",
+        random_start=False,
+        obstacles={"placement": "explicit", "positions": [[60.0, "inner"]]},
+    )
+    env = ObjectFeatures(base, k=2, horizon=2.0)
+    obs, _ = env.reset(seed=0)
+    assert obs[CAR_FEATURE_DIM:].tolist() == [1.0, 0.0, 0.0, 1.0, 0.0, 0.0]
+    env.close()
+
+
+def test_object_features_need_a_state_vector() -> None:
+    with pytest.raises(ValueError, match="state"):
+        ObjectFeatures(
+            make_env("object_avoidance", track="oval", camera={"width": 16, "height": 12}), 2
+        )

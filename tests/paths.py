@@ -1,0 +1,9 @@
+"""Where the tests' data lives: only what the project ships (a user's clone has nothing beside it)."""
+
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+README = REPO / "README.md"
+TRACKS = REPO / "tracks"
+#: The 127 DeepRacer route files the project ships (tracks/deepracer/, Apache-2.0).
+DEEPRACER_ROUTES = TRACKS / "deepracer"
