@@ -72,6 +72,7 @@ class LaneBot:
         self._next_change = 0
 
     def reset(self, rng: np.random.Generator, control_hz: float = 15.0) -> None:
+        """Start an episode: pick the lane ("random" draws it from ``rng``), time its switch."""
         cfg = self.config
         self._rng = rng
         self._hz = control_hz
@@ -180,9 +181,11 @@ class PolicyBot:
         self._frames: deque[Any] = deque(maxlen=frame_stack)
 
     def reset(self, rng: np.random.Generator, control_hz: float = 15.0) -> None:
+        """Start an episode: drop the stacked frames, so the first camera view fills the stack."""
         self._frames.clear()
 
     def observe(self, race: RaceView, index: int) -> Any:
+        """What the bot sees, as its policy was trained on: features, or stacked camera frames."""
         if self.observation == "state":
             return race.features(index)
         frame = race.camera_image(index)

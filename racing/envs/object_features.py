@@ -50,6 +50,7 @@ class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
             self.observation_space = extra
 
     def reset(self, **kwargs: Any) -> Any:
+        """Reset the env and note where each box stands along the track (boxes stay put)."""
         obs, info = self.env.reset(**kwargs)
         core = self.env.unwrapped.core  # type: ignore[attr-defined]
         world = core.world
@@ -63,6 +64,11 @@ class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
         return self.observation(obs), info
 
     def features(self) -> NDArray[np.float32]:
+        """The ``k`` nearest boxes ahead within ``horizon``, 3 numbers each.
+
+        A slot is (distance / horizon, lateral / half width, 1); an empty slot reads (1, 0, 0),
+        "nothing before the horizon", so a missing box looks far away.
+        """
         core = self.env.unwrapped.core  # type: ignore[attr-defined]
         track = core.track
         st = core.world.car_state(0)
@@ -81,6 +87,7 @@ class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
         return out.reshape(-1)
 
     def observation(self, observation: Any) -> Any:
+        """The env's observation with the box features appended to its state vector."""
         if isinstance(observation, dict):
             return {
                 **observation,
@@ -90,6 +97,7 @@ class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
 
 
 def base_dim(space: spaces.Space[Any]) -> int:
+    """Length of the state vector in ``space`` (a Box, or a Dict's "state"); camera-only raises."""
     state = space.spaces.get("state") if isinstance(space, spaces.Dict) else space
     if not isinstance(state, spaces.Box) or len(state.shape) != 1:
         raise RacingError("object features need observation 'state' or 'both'")

@@ -26,20 +26,24 @@ class FrameStacker:
         self._frames: dict[int, deque[NDArray[np.uint8]]] = {}
 
     def reset(self, car: int, frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """Start the car's stack filled with copies of ``frame``, and return it."""
         self._frames[car] = deque([frame] * self.k, maxlen=self.k)
         return self.get(car)
 
     def push(self, car: int, frame: NDArray[np.uint8]) -> NDArray[np.uint8]:
+        """Add the car's newest frame (the oldest drops out), and return the stack."""
         self._frames[car].append(frame)
         return self.get(car)
 
     def get(self, car: int) -> NDArray[np.uint8]:
+        """The car's last k frames, oldest first, concatenated along the channel axis."""
         return np.concatenate(list(self._frames[car]), axis=2)
 
 
 def observation_space_for(
     kind: ObservationKind, camera: CameraConfig, stack: int
 ) -> spaces.Space[Any]:
+    """The gymnasium space of one car's observation of ``kind`` ("camera", "state" or "both")."""
     cam = spaces.Box(
         0, 255, shape=(camera.height, camera.width, camera.channels * stack), dtype=np.uint8
     )

@@ -459,6 +459,7 @@ class RaceCore:
         return any(self.trackers[index].events.values())
 
     def truncated(self) -> bool:
+        """Whether the race has reached its step limit (the same for every car)."""
         return self.step_count >= self.config.max_steps
 
     def features(self, index: int) -> NDArray[np.float32]:
@@ -472,6 +473,7 @@ class RaceCore:
         return cached.copy()
 
     def camera_image(self, index: int) -> NDArray[np.uint8]:
+        """The car's camera view now; raises when the race was built without a camera."""
         if self.camera is None:
             raise RuntimeError("this race has no camera configured")
         return self.camera.render(self.world, index)
@@ -490,4 +492,5 @@ class RaceCore:
         }
 
     def close(self) -> None:
+        """Disconnect the physics world."""
         self.world.close()

@@ -47,12 +47,14 @@ class TopDownMap:
         self.base = img
 
     def to_px(self, xy: NDArray[np.float64]) -> NDArray[np.int32]:
+        """World (x, y) metres to image pixels (y flipped: the image's rows grow downwards)."""
         p = (np.asarray(xy, dtype=np.float64) - self.offset) * self.scale
         return np.stack([p[..., 0], self.size - p[..., 1]], axis=-1).round().astype(np.int32)
 
     def rect(
         self, x: float, y: float, yaw: float, length: float, width: float
     ) -> NDArray[np.int32]:
+        """Pixel corners of a ``length`` x ``width`` box centred at (x, y), turned by ``yaw``."""
         c, s = math.cos(yaw), math.sin(yaw)
         corners = np.array(
             [

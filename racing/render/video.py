@@ -51,6 +51,7 @@ class RaceVideo:
         self.frames = 0
 
     def chase_frame(self) -> NDArray[np.uint8]:
+        """A BGR frame from behind and above the ego car, looking along its heading."""
         st = self.race.car_state(self.ego)
         c, s = math.cos(st.yaw), math.sin(st.yaw)
         eye = np.array([st.x - 0.9 * c, st.y - 0.9 * s, 0.55])
@@ -117,6 +118,7 @@ class RaceVideo:
             )
 
     def close(self) -> None:
+        """Finish the video file; safe to call twice."""
         if self.writer is not None:
             self.writer.release()
             self.writer = None  # type: ignore[assignment]

@@ -231,9 +231,11 @@ class RewardSpec:
             self.weights.setdefault("function", 1.0)
 
     def weight_vector(self) -> list[float]:
+        """The weights in TERM_NAMES order, 0 for absent terms."""
         return [float(self.weights.get(k, 0.0)) for k in TERM_NAMES]
 
     def combine(self, terms: Mapping[str, float]) -> float:
+        """The car's reward: the weighted sum of its terms."""
         w = self.weights
         # Absent weights are zero: skipping them gives the same sum, in TERM_NAMES order.
         return float(sum(w[k] * terms[k] for k in TERM_NAMES if k in w))

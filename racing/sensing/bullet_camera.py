@@ -73,6 +73,7 @@ class BulletCamera:
         return np.ascontiguousarray(img[:, :, :3])
 
     def render(self, world: World, car_index: int) -> NDArray[np.uint8]:
+        """The car's on-board view, uint8 (H, W, C); stereo lenses stack on the channel axis."""
         cfg = self.config
         frames = []
         for eye, forward in cfg.lens_poses(world.car_state(car_index)):

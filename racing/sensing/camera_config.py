@@ -57,11 +57,13 @@ class CameraConfig:
 
     @property
     def channels(self) -> int:
+        """Channels of one frame: 1 (gray) or 3 (RGB) per lens, times 2 for stereo."""
         per_lens = 1 if self.grayscale else 3
         return per_lens * (2 if self.stereo else 1)
 
     @property
     def fov_v(self) -> float:
+        """Vertical field of view in radians, from the horizontal one and the aspect ratio."""
         return 2.0 * math.atan(math.tan(self.fov_h / 2.0) * self.height / self.width)
 
     def lens_poses(self, state: CarState) -> list[tuple[NDArray[np.float64], NDArray[np.float64]]]:
@@ -83,4 +85,5 @@ class CameraRenderer(Protocol):
 
     config: CameraConfig
 
-    def render(self, world: World, car_index: int) -> NDArray[np.uint8]: ...
+    def render(self, world: World, car_index: int) -> NDArray[np.uint8]:
+        """The car's on-board view now, uint8 (H, W, C)."""

@@ -62,6 +62,7 @@ class ObstacleConfig:
 
     @property
     def num_boxes(self) -> int:
+        """How many boxes this config places (the explicit positions, or ``count``)."""
         return len(self.positions) if self.placement == "explicit" else self.count
 
 

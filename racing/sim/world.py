@@ -84,10 +84,12 @@ class WorldConfig:
 
     @property
     def control_dt(self) -> float:
+        """Seconds between control commands."""
         return 1.0 / self.control_hz
 
     @property
     def physics_dt(self) -> float:
+        """Seconds per physics substep (several substeps make one control step)."""
         return self.control_dt / self.physics_substeps
 
 
@@ -287,6 +289,7 @@ class World:
         return len(self.box_ids) - 1
 
     def move_box(self, index: int, x: float, y: float, yaw: float) -> None:
+        """Teleport a box to (x, y) facing ``yaw``, keeping its height (re-placed per episode)."""
         body = self.box_ids[index]
         z = self.client.getBasePositionAndOrientation(body)[0][2]
         self.client.resetBasePositionAndOrientation(
@@ -295,6 +298,7 @@ class World:
         self._box_circles[index] = (x, y, self._box_circles[index][2])
 
     def box_pose(self, index: int) -> tuple[float, float, float]:
+        """The box's (x, y, yaw), read from PyBullet."""
         pos, orn = self.client.getBasePositionAndOrientation(self.box_ids[index])
         return pos[0], pos[1], self.client.getEulerFromQuaternion(orn)[2]
 
@@ -480,10 +484,12 @@ class World:
 
     # ------------------------------------------------------------------ queries
     def car_state(self, index: int) -> CarState:
+        """The car's state as of the last step (cached, so reading it costs nothing)."""
         return self._states[index]
 
     @property
     def num_cars(self) -> int:
+        """How many cars are in the world."""
         return len(self.car_ids)
 
     def car_contacts(self, index: int) -> set[int]:
@@ -498,6 +504,7 @@ class World:
         return out
 
     def car_hit_box(self, index: int) -> bool:
+        """Whether the car touched any box during the last step."""
         return bool(self.car_contacts(index) & set(self.box_ids))
 
     def car_hit_car(self, index: int) -> list[int]:
