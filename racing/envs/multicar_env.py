@@ -59,6 +59,20 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
     track. All remaining agents are truncated at ``max_steps``. ``info`` holds
     race position, overtakes (cumulative), completion %, lap time, crash and
     off-track counts.
+
+    ## Arguments
+
+    The fields of :class:`~racing.envs.spec.MultiCarSpec` (those of
+    :class:`~racing.envs.spec.RaceSpec` plus ``num_cars``, ``grid_spacing`` and
+    ``start_slots``), documented there once, or ``spec=MultiCarSpec(...)``;
+    ``render_mode`` (``"rgb_array"``: a top-down frame of the whole track).
+
+    ## Version History
+
+    * v0 (``metadata["name"] = "multicar_race_v0"``): the first release. Since:
+      ``start_slots`` (a learner can start behind the bots); the options moved
+      into ``MultiCarSpec`` and the race is read through ``env.race`` (a
+      ``RaceView``), with the same dynamics and observations.
     """
 
     metadata = {"render_modes": ["rgb_array"], "name": "multicar_race_v0", "render_fps": 15}  # noqa: RUF012

@@ -82,8 +82,19 @@ class RaceEnv(gym.Env[Any, Any]):
     ``track`` (shipped name, path to a ``.npy`` or a Track), ``observation``,
     ``action_space``, ``speed_range``, ``reward``, ``camera`` (CameraConfig or
     dict), ``frame_stack``, ``max_steps``, ``laps``, ``random_start``,
-    ``control_hz``, ``physics_substeps``, ``render_mode`` (``"rgb_array"``: a
-    320x240 chase-camera frame).
+    ``control_hz``, ``physics_substeps``, ``obstacles``, ``bots``: the fields of
+    :class:`~racing.envs.spec.RaceSpec`, where each is documented once (or pass
+    ``spec=RaceSpec(...)``); ``render_mode`` (``"rgb_array"``: a 320x240
+    chase-camera frame).
+
+    ## Version History
+
+    * v0: the registered ids ``racing/TimeTrial-v0``, ``racing/ObjectAvoidance-v0``
+      and ``racing/FixedOpponent-v0``. Changes that kept the dynamics and the
+      observations of existing options: the fast camera became the default
+      renderer (matched against TinyRenderer); cars out of reach coast without
+      the contact solver (same trajectories to 1e-9); the options moved into
+      ``RaceSpec`` and the race is read through ``env.race`` (a ``RaceView``).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 15}  # noqa: RUF012 (Gymnasium API)
