@@ -132,10 +132,12 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
 
     # PettingZoo requires the same space object on every call: these return stored objects.
     def observation_space(self, agent: str) -> spaces.Space[Any]:
+        """Every agent's observation space (all cars see the same kind); unknown agents raise."""
         self._check_agent(agent)
         return self._obs_space
 
     def action_space(self, agent: str) -> spaces.Space[Any]:
+        """Every agent's action space (what ``action_map`` decodes); unknown agents raise."""
         self._check_agent(agent)
         return self.action_map.space
 
@@ -170,6 +172,10 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, Any]]:
+        """Start a race; reseeds when ``seed`` is given.
+
+        ``options["poses"]`` (one (x, y, yaw) row a car) fixes the grid instead of drawing it.
+        """
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
         core = self._require_core()
@@ -188,6 +194,10 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
     def step(
         self, actions: dict[str, Any]
     ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, Any]]:
+        """Advance one control step; an agent missing from ``actions`` keeps its last command.
+
+        Agents that terminate or are truncated are parked off the track and leave ``agents``.
+        """
         core = self._require_core()
         if not self.agents:
             raise RuntimeError("no agents left: call reset()")
@@ -218,6 +228,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
         return obs, rewards, terms, truncs, infos
 
     def state(self) -> NDArray[np.float32]:
+        """Global state for centralised critics: each car's features and an "in the race" flag."""
         core = self._require_core()
         parts = []
         for i in range(core.config.num_cars):
@@ -242,6 +253,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
         return np.ascontiguousarray(self._map.draw(core.view)[:, :, ::-1])
 
     def close(self) -> None:
+        """Release the physics client; safe to call twice."""
         if self.core is not None:
             self.core.close()
             self.core = None

@@ -161,6 +161,7 @@ class RaceEnv(gym.Env[Any, Any]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
+        """Start an episode; reseeds when ``seed`` is given; ``options["pose"]`` fixes the start."""
         super().reset(seed=seed)
         core = self._require_core()
         poses = (
@@ -172,6 +173,10 @@ class RaceEnv(gym.Env[Any, Any]):
         return self._observe(fresh=True), self._info()
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        """Apply the action for one control step (bots drive themselves); the gymnasium 5-tuple.
+
+        Truncation (the step limit) is reported only when the episode did not terminate.
+        """
         core = self._require_core()
         if not core.trackers:
             raise RuntimeError("call reset() before step()")
@@ -189,6 +194,7 @@ class RaceEnv(gym.Env[Any, Any]):
         )
 
     def render(self) -> NDArray[np.uint8] | None:
+        """A chase-camera RGB frame behind the ego car in "rgb_array" mode, else None."""
         if self.render_mode != "rgb_array":
             return None
         core = self._require_core()
@@ -206,6 +212,7 @@ class RaceEnv(gym.Env[Any, Any]):
         return self._chase.render_rgb(core.world, back, direction / np.linalg.norm(direction))
 
     def close(self) -> None:
+        """Release the physics client; safe to call twice."""
         if self.core is not None:
             self.core.close()
             self.core = None
