@@ -53,6 +53,7 @@ class RunLogger(Callback):
         self._step0 = 0
 
     def on_start(self, ctx: TrainContext) -> None:
+        """Open the progress bar and start the clock for steps per second (from a resumed step)."""
         self._t0 = time.perf_counter()
         self._step0 = ctx.step
         self.bar = tqdm(
@@ -65,6 +66,7 @@ class RunLogger(Callback):
         )
 
     def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        """Accumulate the learner's metrics and finished episodes; a CSV row every ``every``."""
         for k, v in report.metrics.items():
             if math.isfinite(v):
                 self._sums[k] = self._sums.get(k, 0.0) + v
@@ -86,6 +88,7 @@ class RunLogger(Callback):
             self.flush(ctx)
 
     def flush(self, ctx: TrainContext) -> None:
+        """Write one row: metric and episode means since the last row, and steps per second."""
         row: dict[str, float] = {"global_step": float(ctx.step), "time": ctx.elapsed}
         row.update({k: self._sums[k] / self._n[k] for k in sorted(self._sums)})
         if self._window:
@@ -103,6 +106,7 @@ class RunLogger(Callback):
                     self.tb.add_scalar(k, v, int(ctx.step))
 
     def on_end(self, ctx: TrainContext) -> None:
+        """Write what is left since the last row and close the progress bar."""
         if self._n or self._window:
             self.flush(ctx)
         if self.bar is not None:
@@ -134,6 +138,7 @@ class PeriodicEval(Callback):
         self.last_step = -1
 
     def run(self, ctx: TrainContext) -> None:
+        """Evaluate now; log the scalars and keep the best-scoring checkpoint so far."""
         result = self.evaluate(ctx.learner)
         scalars = eval_scalars(result)
         self.last = scalars
@@ -157,10 +162,12 @@ class PeriodicEval(Callback):
         )
 
     def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        """Evaluate when this report crossed a multiple of ``every`` steps."""
         if self.every > 0 and ctx.step // self.every > (ctx.step - report.steps) // self.every:
             self.run(ctx)
 
     def on_end(self, ctx: TrainContext) -> None:
+        """A final evaluation, unless a signal stopped the run or this step was just evaluated."""
         if self.stopper.signum is None and self.last_step != ctx.step:
             self.run(ctx)
 
@@ -192,5 +199,6 @@ class GracefulStop(Callback):
             signal.signal(s, old)
 
     def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        """Ask the training loop to stop once a signal has arrived (it saves before exiting)."""
         if self.signum is not None:
             ctx.stop = True

@@ -113,6 +113,7 @@ def _parser() -> argparse.ArgumentParser:
 
 # ---------------------------------------------------------------------- train
 def cmd_train(args: argparse.Namespace) -> int:
+    """``race train``: train a preset into a run directory, or resume one."""
     from racing.experiment.presets import PresetError, load_preset
     from racing.experiment.run_dir import RunPaths, resumed_config
     from racing.experiment.train import train_run
@@ -216,6 +217,7 @@ def _opponents(specs: Sequence[str]) -> list[Any]:
 
 
 def cmd_eval(args: argparse.Namespace) -> int:
+    """``race eval``: evaluate a run's checkpoint, print a table, write eval.json (and video)."""
     from racing.experiment.envs import make_eval_env
     from racing.experiment.evaluate import robust_returns, robust_table, run_evaluation
     from racing.experiment.learners import restore_learner
@@ -287,6 +289,7 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- listings
 def cmd_presets(args: argparse.Namespace) -> int:
+    """``race presets``: list the shipped presets with their descriptions and a summary."""
     from racing.experiment.presets import PRESETS_DIR, load_preset, preset_names, summarize
 
     names = preset_names()
@@ -300,6 +303,7 @@ def cmd_presets(args: argparse.Namespace) -> int:
 
 
 def cmd_tracks(args: argparse.Namespace) -> int:
+    """``race tracks``: list the shipped tracks; ``--preview`` writes a strip of their maps."""
     import numpy as np
 
     from racing.sim.track import get_track, shipped_track_names
@@ -341,6 +345,7 @@ COMMANDS = {"train": cmd_train, "eval": cmd_eval, "presets": cmd_presets, "track
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """The ``race`` entry point; the project's own errors print as one line (exit status 2)."""
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -19,10 +19,12 @@ class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
         self._ret = 0.0
 
     def reset(self, **kwargs: Any) -> Any:
+        """Reset the env and the episode's return."""
         self._ret = 0.0
         return self.env.reset(**kwargs)
 
     def step(self, action: Any) -> Any:
+        """Step the env; when the episode ends, append its record to ``sink``."""
         obs, reward, term, trunc, info = self.env.step(action)
         self._ret += float(reward)
         if term or trunc:
@@ -46,10 +48,12 @@ class ParallelEpisodeStats:
         return getattr(self.env, name)
 
     def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        """Reset the env and every agent's return."""
         self._ret = dict.fromkeys(self.env.possible_agents, 0.0)
         return self.env.reset(seed=seed, options=options)
 
     def step(self, actions: dict[str, Any]) -> Any:
+        """Step the env; when any agent's episode ends, append every reporting agent's record."""
         obs, rewards, terms, truncs, infos = self.env.step(actions)
         for a, r in rewards.items():
             self._ret[a] = self._ret.get(a, 0.0) + float(r)
@@ -60,6 +64,7 @@ class ParallelEpisodeStats:
 
 
 def episode_record(info: Mapping[str, Any], ret: float) -> dict[str, float]:
+    """One finished episode for the training log: return, completion, lap, crashes, off-tracks."""
     return {
         "return": ret,
         "completion_pct": float(info["completion_pct"]),

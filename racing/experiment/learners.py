@@ -14,6 +14,10 @@ from racing.experiment.registry import LEARNERS, LearnerEntry
 
 
 def build_learner(entry: LearnerEntry, config: Mapping[str, Any], env: Any) -> Any:
+    """Build the learner of ``entry`` for ``env`` from the preset's [learner] table and seed.
+
+    A bad field reads as one PresetError line naming it.
+    """
     fields = {k: v for k, v in config["learner"].items() if k not in ("name", "num_envs")}
     try:
         cfg = entry.make_config(fields, int(config["seed"]))
@@ -40,9 +44,11 @@ class PolicySpaces:
         self.state_space = env.state_space
 
     def observation_space(self, agent: str) -> spaces.Space[Any]:
+        """The part of the agent's observation space the policy reads."""
         return policy_space(self.env.observation_space(agent), self.kind)
 
     def action_space(self, agent: str) -> spaces.Space[Any]:
+        """The agent's action space, unchanged."""
         return self.env.action_space(agent)
 
 

@@ -160,6 +160,7 @@ def learner_schema(name: str) -> Table:
 
 
 def top_schema(learner: str) -> Table:
+    """The schema of a whole preset whose learner is ``learner`` (its [learner] table differs)."""
     return Table(
         {
             "name": Scalar(str),
@@ -195,6 +196,7 @@ def preset_path(name_or_path: str | Path) -> Path:
 
 
 def read_toml(path: Path) -> dict[str, Any]:
+    """Read a TOML file; unreadable or invalid files raise one PresetError line."""
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
@@ -223,6 +225,7 @@ def parse_override(text: str) -> tuple[list[str], Any]:
 
 
 def nest(parts: Sequence[str], value: Any) -> dict[str, Any]:
+    """``(["a", "b"], v)`` -> ``{"a": {"b": v}}``: an override as a table to merge."""
     out: dict[str, Any] = {}
     cur = out
     for p in parts[:-1]:

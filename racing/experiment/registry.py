@@ -172,10 +172,12 @@ LEARNERS: dict[str, LearnerEntry] = {
 
 
 def learner_entry(name: str) -> LearnerEntry:
+    """The registry entry of a learner name; an unknown name lists the known ones."""
     if name not in LEARNERS:
         raise RacingError(f"unknown learner {name!r}; learners: {sorted(LEARNERS)}")
     return LEARNERS[name]
 
 
 def config_field_names(entry: LearnerEntry) -> list[str]:
+    """The learner's config fields a preset may set (all but ``seed``, which is top-level)."""
     return [f.name for f in dataclasses.fields(entry.config_cls) if f.name != "seed"]

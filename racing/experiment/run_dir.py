@@ -20,33 +20,41 @@ class RunPaths:
 
     @property
     def config(self) -> Path:
+        """The run's resolved preset (``config.toml``), read by ``--resume`` and ``race eval``."""
         return self.root / "config.toml"
 
     @property
     def metrics(self) -> Path:
+        """The training and evaluation log (``metrics.csv``)."""
         return self.root / "metrics.csv"
 
     @property
     def checkpoint(self) -> Path:
+        """The latest checkpoint, resumed from."""
         return self.root / "checkpoints" / "last.pt"
 
     @property
     def best_checkpoint(self) -> Path:
+        """The best-evaluating checkpoint (``race eval --best``)."""
         return self.root / "checkpoints" / "best.pt"
 
     @property
     def curve(self) -> Path:
+        """The learning-curve plot."""
         return self.root / "learning_curve.png"
 
     @property
     def status(self) -> Path:
+        """``run.json``: finished or interrupted, steps and time, written as a session ends."""
         return self.root / "run.json"
 
     @property
     def eval_dir(self) -> Path:
+        """Where ``race eval`` writes eval.json and videos by default."""
         return self.root / "eval"
 
     def exists(self) -> bool:
+        """Whether the directory already holds a run (a config or a checkpoint)."""
         return self.config.exists() or self.checkpoint.exists()
 
 
@@ -100,6 +108,7 @@ class CsvLog:
         tmp.replace(self.path)
 
     def write(self, row: dict[str, float]) -> None:
+        """Append a row; a row with new columns rewrites the file with the wider header."""
         self.rows.append(row)
         if set(row) - set(self.columns):
             self._rewrite()
@@ -118,6 +127,10 @@ def tensorboard_writer(root: Path) -> Any:
 
 
 def prepare_run_dir(run: RunPaths, resume: bool, overwrite: bool) -> None:
+    """Check the directory for a new, resumed or overwritten run (clearing an old run's files).
+
+    An existing run is never cleared without ``overwrite``: that is the user's training time.
+    """
     if resume:
         if not run.config.is_file():
             raise PresetError(f"--resume: {run.root} is not a run directory (no config.toml)")

@@ -39,6 +39,7 @@ def suggestion(word: str, options: Sequence[str]) -> str:
 
 
 def describe_value(value: Any) -> str:
+    """A value's TOML kind and short repr, for error messages ("integer 3", "string 'x'")."""
     kind = {bool: "boolean", int: "integer", float: "float", str: "string"}.get(type(value))
     if kind is None:
         kind = (
@@ -58,9 +59,11 @@ class Spec:
     name = "value"
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """The value checked and normalised (ints to floats); raises PresetError naming ``key``."""
         raise NotImplementedError
 
     def fail(self, value: Any, key: str, source: str) -> PresetError:
+        """The error "``source``: ``key`` must be <this spec's name>, got <value>"."""
         return PresetError(f"{source}: {key} must be {self.name}, got {describe_value(value)}")
 
 
@@ -74,6 +77,7 @@ class Scalar(Spec):
         ]
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """Accept the exact kind (bool is not an int here); ints pass as floats."""
         if self.kind is float and isinstance(value, int | float) and not isinstance(value, bool):
             return float(value)
         if self.kind is int and isinstance(value, int) and not isinstance(value, bool):
@@ -91,6 +95,7 @@ class Choice(Spec):
         self.name = "one of " + ", ".join(repr(o) for o in self.options)
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """Accept one of the options; a near miss is suggested."""
         if not isinstance(value, str):
             raise self.fail(value, key, source)
         if value not in self.options:
@@ -110,6 +115,7 @@ class ListOf(Spec):
         self.name = f"an array of {size}{item.name.removeprefix('an ').removeprefix('a ')}s"
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """Check each entry (and the length, when fixed); tuples come back as lists."""
         if not isinstance(value, list | tuple):
             raise self.fail(value, key, source)
         if self.length is not None and len(value) != self.length:
@@ -127,6 +133,7 @@ class TupleOf(Spec):
         self.name = "an array [" + ", ".join(i.name for i in self.items) + "]"
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """Check a fixed-length array entry by entry, each against its own spec."""
         if not isinstance(value, list | tuple) or len(value) != len(self.items):
             raise self.fail(value, key, source)
         return [
@@ -143,6 +150,7 @@ class AnyOf(Spec):
         self.name = " or ".join(o.name for o in options)
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """The first option that accepts the value; a table is checked as one, for its errors."""
         for opt in self.options:
             # A table's own key errors are more useful than "must be a or b".
             if isinstance(opt, Table) and isinstance(value, Mapping):
@@ -164,6 +172,7 @@ class Table(Spec):
         self.doc = dict(doc or {})
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """Check each key against its field's spec; an unknown key errs, with a suggestion."""
         if not isinstance(value, Mapping):
             raise self.fail(value, key, source)
         out: dict[str, Any] = {}
@@ -184,6 +193,7 @@ class AnyValue(Spec):
     name = "a value"
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """Accept anything unchanged (checked later by the code that uses it)."""
         return value
 
 
@@ -195,6 +205,7 @@ class MapOf(Spec):
         self.name = "a table"
 
     def check(self, value: Any, key: str, source: str) -> Any:
+        """Check every value of a table with arbitrary keys against one spec."""
         if not isinstance(value, Mapping):
             raise self.fail(value, key, source)
         return {str(k): self.value.check(v, f"{key}.{k}", source) for k, v in value.items()}
