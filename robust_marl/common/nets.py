@@ -85,6 +85,7 @@ class MLP(nn.Module):
         self.out_dim = out_dim if out_dim is not None else (hidden[-1] if hidden else in_dim)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The network applied to a batch of flat inputs."""
         return self.net(x)
 
 
@@ -117,6 +118,7 @@ class ImageEncoder(Encoder):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         # (N, H, W, C) uint8 -> (N, C, H, W) float in [0, 1].
+        """Features of a batch of uint8 (N, H, W, C) images, scaled to [0, 1] first."""
         x = x.permute(0, 3, 1, 2).float().div_(255.0)
         return self.fc(self.conv(x))
 
@@ -129,6 +131,7 @@ class VectorEncoder(Encoder):
         self.out_dim = int(np.prod(shape))
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        """The batch flattened to (N, features) floats: vectors need no learned encoder."""
         return x.reshape(x.shape[0], -1).float()
 
 
@@ -143,6 +146,7 @@ class DictEncoder(Encoder):
         self.out_dim = sum(p.out_dim for p in parts.values())
 
     def forward(self, x: Mapping[str, torch.Tensor]) -> torch.Tensor:
+        """Each key's encoding, concatenated in a fixed key order."""
         return torch.cat([self.parts[k](x[k]) for k in self.keys], dim=-1)
 
 
@@ -191,6 +195,7 @@ class Actor(nn.Module):
         self.head = MLP(self.encoder.out_dim, hidden, action_dim)
 
     def forward(self, obs: ObsTensor) -> torch.Tensor:
+        """The deterministic action in [-1, 1] (tanh); the learner maps it onto the action space."""
         return torch.tanh(self.head(self.encoder(obs)))
 
 
@@ -217,6 +222,7 @@ class CentralCritic(nn.Module):
         self.head = MLP(width, hidden, 1)
 
     def forward(self, inputs: Sequence[ObsTensor], joint_action: torch.Tensor) -> torch.Tensor:
+        """Q of the joint action, from every input's encoding: shape (N,)."""
         feats = [enc(x) for enc, x in zip(self.encoders, inputs, strict=True)]
         return self.head(torch.cat([*feats, joint_action], dim=-1)).squeeze(-1)
 

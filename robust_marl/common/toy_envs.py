@@ -63,9 +63,11 @@ class MeetAtTargetEnv(ParallelEnv):
         self._t = 0
 
     def observation_space(self, agent: str) -> spaces.Space:
+        """Every agent observes ``(x_i, g)``."""
         return self._obs_space
 
     def action_space(self, agent: str) -> spaces.Space:
+        """Every agent's displacement, in ``[-max_step, max_step]``."""
         return self._act_space
 
     def _obs(self) -> dict[str, np.ndarray]:
@@ -75,6 +77,7 @@ class MeetAtTargetEnv(ParallelEnv):
         }
 
     def state(self) -> np.ndarray:
+        """``(x_0, x_1, g)``, for centralised critics."""
         return np.array([self._x[0], self._x[1], self._g], np.float32)
 
     def optimal_return(self) -> float:
@@ -85,6 +88,7 @@ class MeetAtTargetEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        """Draw both positions and the target uniformly in [-1, 1]; reseeds given ``seed``."""
         if seed is not None:
             self.np_random = np.random.default_rng(seed)
         self._x = self.np_random.uniform(-1.0, 1.0, size=2)
@@ -94,6 +98,7 @@ class MeetAtTargetEnv(ParallelEnv):
         return self._obs(), {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+        """Move both masses (clipped to [-1, 1]); the shared reward; truncated at ``horizon``."""
         for i, a in enumerate(self.possible_agents):
             move = float(
                 np.clip(np.asarray(actions[a]).reshape(-1)[0], -self.max_step, self.max_step)
@@ -142,6 +147,7 @@ class ReachTargetEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Draw the position and the target uniformly in [-1, 1]."""
         super().reset(seed=seed)
         self._x = float(self.np_random.uniform(-1.0, 1.0))
         self._g = float(self.np_random.uniform(-1.0, 1.0))
@@ -149,6 +155,7 @@ class ReachTargetEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._obs(), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Move the mass (clipped to [-1, 1]); reward ``1 - |x - g|``; truncated at ``horizon``."""
         move = float(np.clip(np.asarray(action).reshape(-1)[0], -self.max_step, self.max_step))
         self._x = float(np.clip(self._x + move, -1.0, 1.0))
         self._t += 1
@@ -195,12 +202,15 @@ class DotParallelEnv(ParallelEnv):
         self._frames: list[np.ndarray] = []
 
     def observation_space(self, agent: str) -> spaces.Space:
+        """Every agent's frame (or ``{"camera", "state"}`` with ``dict_obs``)."""
         return self._obs_space
 
     def action_space(self, agent: str) -> spaces.Space:
+        """Every agent's guess of its dot's x, in [-1, 1]."""
         return self._act_space
 
     def state(self) -> np.ndarray:
+        """The dots' x positions: the answer, so a centralised critic can learn Q quickly."""
         return self._pos.astype(np.float32)
 
     def _obs(self) -> dict[str, Any]:
@@ -215,6 +225,7 @@ class DotParallelEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Draw a new dot frame for every agent; reseeds when ``seed`` is given."""
         if seed is not None:
             self.np_random = np.random.default_rng(seed)
         self._frames = []
@@ -226,6 +237,7 @@ class DotParallelEnv(ParallelEnv):
         return self._obs(), {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+        """Reward each agent's guess ``1 - |a - x|``; every episode ends after this one step."""
         rewards = {
             a: 1.0 - abs(float(np.asarray(actions[a]).reshape(-1)[0]) - self._pos[i])
             for i, a in enumerate(self.possible_agents)
@@ -257,10 +269,12 @@ class DotEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Draw a new dot frame."""
         super().reset(seed=seed)
         self._frame, self._pos = _dot_frame(self.np_random, self.h, self.w, self.c)
         return self._frame, {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Reward the guess ``1 - |a - x|``; the episode ends after this one step."""
         reward = 1.0 - abs(float(np.asarray(action).reshape(-1)[0]) - self._pos)
         return self._frame, reward, True, False, {}

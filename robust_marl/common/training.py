@@ -70,10 +70,12 @@ class TrainContext:
 
     @property
     def step(self) -> int:
+        """The learner's global step (counts resumed steps too)."""
         return self.learner.global_step
 
     @property
     def elapsed(self) -> float:
+        """Seconds since this training session started."""
         return time.perf_counter() - self.start_time
 
 
@@ -130,6 +132,7 @@ class MetricsLogger(Callback):
         self._episodes: list[dict[str, float]] = []
 
     def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        """Accumulate the report's finite metrics and episodes; a row every ``every`` steps."""
         for k, v in report.metrics.items():
             if math.isfinite(v):
                 self._sums[k] = self._sums.get(k, 0.0) + v
@@ -139,10 +142,12 @@ class MetricsLogger(Callback):
             self.flush(ctx)
 
     def on_end(self, ctx: TrainContext) -> None:
+        """Write what is left since the last row."""
         if self._counts or self._episodes:
             self.flush(ctx)
 
     def flush(self, ctx: TrainContext) -> None:
+        """Write one row (metric means, episode stats, steps per second) to ``rows``, file, sink."""
         row: dict[str, float] = {"global_step": float(ctx.step), "time": ctx.elapsed}
         row.update({k: self._sums[k] / self._counts[k] for k in sorted(self._sums)})
         row.update(episode_metrics(self._episodes))
@@ -187,10 +192,12 @@ class EvalCallback(Callback):
             ctx.stop = True
 
     def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        """Evaluate when this report crossed a multiple of ``every`` steps."""
         if crossed(ctx.step - report.steps, ctx.step, self.every):
             self._run(ctx)
 
     def on_end(self, ctx: TrainContext) -> None:
+        """A final evaluation when ``at_end``, unless this step was just evaluated."""
         if self.at_end and (not self.history or self.history[-1][0] != ctx.step):
             self._run(ctx)
 
@@ -205,11 +212,13 @@ class CheckpointCallback(Callback):
         self.saved_at: list[int] = []
 
     def on_report(self, ctx: TrainContext, report: StepReport) -> None:
+        """Save when this report crossed a multiple of ``every`` steps."""
         if crossed(ctx.step - report.steps, ctx.step, self.every):
             ctx.learner.save(self.path)
             self.saved_at.append(ctx.step)
 
     def on_end(self, ctx: TrainContext) -> None:
+        """A final save when ``at_end``, unless this step was just saved."""
         if self.at_end and (not self.saved_at or self.saved_at[-1] != ctx.step):
             ctx.learner.save(self.path)
             self.saved_at.append(ctx.step)

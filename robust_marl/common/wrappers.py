@@ -41,12 +41,15 @@ class SingleAgentParallelEnv(ParallelEnv):
             self.state_space = None
 
     def observation_space(self, agent: str) -> spaces.Space:
+        """The wrapped env's observation space."""
         return self.env.observation_space
 
     def action_space(self, agent: str) -> spaces.Space:
+        """The wrapped env's action space."""
         return self.env.action_space
 
     def state(self) -> np.ndarray:
+        """The last observation, flattened (vector observations only)."""
         if self.state_space is None:
             raise ConfigError("state() needs a vector observation space")
         return np.asarray(self._last_obs, np.float32).reshape(-1)
@@ -54,12 +57,14 @@ class SingleAgentParallelEnv(ParallelEnv):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Reset the wrapped env; its observation and info keyed by the one agent."""
         obs, info = self.env.reset(seed=seed, options=options)
         self._last_obs = obs
         self.agents = [self.agent]
         return {self.agent: obs}, {self.agent: info}
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Step with the agent's action; the agent leaves ``agents`` when its episode ends."""
         obs, reward, term, trunc, info = self.env.step(actions[self.agent])
         self._last_obs = obs
         a = self.agent
@@ -68,4 +73,5 @@ class SingleAgentParallelEnv(ParallelEnv):
         return {a: obs}, {a: float(reward)}, {a: bool(term)}, {a: bool(trunc)}, {a: info}
 
     def close(self) -> None:
+        """Close the wrapped env."""
         self.env.close()
