@@ -5,6 +5,25 @@
 ``ValueError`` so callers that catch the built-in type keep working.
 """
 
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from typing import Any
+
 
 class RacingError(ValueError):
     """A bad track, option, preset, reward file or checkpoint; the message is one line."""
+
+
+def dataclass_options(cls: type, options: Mapping[str, Any], what: str) -> dict[str, Any]:
+    """A copy of ``options`` (a preset's table of ``cls``'s fields), checked key by key.
+
+    An unknown key raises one line naming it and the valid ones, rather than the
+    dataclass's TypeError; callers convert values (arrays to tuples) before ``cls(**...)``.
+    """
+    valid = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(options) - valid)
+    if unknown:
+        raise RacingError(f"unknown {what} option(s) {unknown}; valid: {sorted(valid)}")
+    return dict(options)

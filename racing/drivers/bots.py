@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from racing.drivers.pure_pursuit import pure_pursuit
-from racing.errors import RacingError
+from racing.errors import RacingError, dataclass_options
 
 if TYPE_CHECKING:
     from racing.race.view import RaceView
@@ -225,11 +225,7 @@ def make_bot(spec: Any, action_map: Callable[[Any], tuple[float, float]] | None 
             int(spec.get("frame_stack", 1)),
         )
     if isinstance(spec, dict):
-        fields = dict(spec)
-        valid = set(LaneBotConfig.__dataclass_fields__)
-        unknown = sorted(set(fields) - valid)
-        if unknown:
-            raise RacingError(f"unknown bot option(s) {unknown}; valid: {sorted(valid)}")
+        fields = dataclass_options(LaneBotConfig, spec, "bot")
         if "change_interval" in fields:
             fields["change_interval"] = tuple(fields["change_interval"])
         return LaneBot(LaneBotConfig(**fields))

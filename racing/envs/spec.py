@@ -22,7 +22,7 @@ from typing import Any, Self
 from racing.drivers.bots import make_bot
 from racing.envs.actions import ActionMap
 from racing.envs.observations import ObservationKind
-from racing.errors import RacingError
+from racing.errors import RacingError, dataclass_options
 from racing.race.core import CoreConfig, RaceCore
 from racing.race.view import Driver
 from racing.rewards.terms import RewardSpec
@@ -96,11 +96,7 @@ class RaceSpec:
             return obstacles
         if isinstance(obstacles, int):
             return ObstacleConfig(count=obstacles)
-        fields = dict(obstacles)
-        valid = set(ObstacleConfig.__dataclass_fields__)
-        unknown = sorted(set(fields) - valid)
-        if unknown:
-            raise RacingError(f"unknown obstacle option(s) {unknown}; valid: {sorted(valid)}")
+        fields = dataclass_options(ObstacleConfig, obstacles, "obstacle")
         if "size" in fields:
             fields["size"] = tuple(fields["size"])
         if "positions" in fields:
