@@ -541,6 +541,30 @@ class FastCamera:
             ]
         )
 
+    def _warp_plane(
+        self,
+        texture: NDArray[np.uint8],
+        lens_index: int,
+        eye_x: float,
+        eye_y: float,
+        yaw: float,
+        z: float,
+        border: tuple[float, ...],
+    ) -> NDArray[np.uint8]:
+        """The texture of the plane at height z as the lens sees it, over the ROI rows.
+
+        One bilinear ``warpPerspective`` through :meth:`_homography`; pixels whose ray
+        leaves the texture read ``border``.
+        """
+        return cv2.warpPerspective(
+            texture,
+            self._homography(lens_index, eye_x, eye_y, yaw, z),
+            self._roi_size,
+            flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=border,
+        )
+
     def _eye(self, lens: _LensGeometry, x: float, y: float, yaw: float) -> tuple[float, float]:
         c, s = math.cos(yaw), math.sin(yaw)
         return x + c * lens.offset[0] - s * lens.offset[1], y + s * lens.offset[
@@ -595,27 +619,9 @@ class FastCamera:
         r0 = self._row0
         img[:r0] = mt.sky if rgb else mt.sky[0]
         if r0 < cfg.height:
-            size = self._roi_size
-            lin = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
-            h_low = self._homography(lens_index, ex, ey, st.yaw, BORDER_Z)
-            h_up = self._homography(lens_index, ex, ey, st.yaw, CENTERLINE_Z)
             low_border = (*mt.sky, 0) if rgb else (mt.sky[0], 0, mt.sky[0], 0)
-            low = cv2.warpPerspective(
-                mt.lower,
-                h_low,
-                size,
-                flags=lin,
-                borderMode=cv2.BORDER_CONSTANT,
-                borderValue=low_border,
-            )
-            up = cv2.warpPerspective(
-                mt.upper,
-                h_up,
-                size,
-                flags=lin,
-                borderMode=cv2.BORDER_CONSTANT,
-                borderValue=(0, 0, 0, 0),
-            )
+            low = self._warp_plane(mt.lower, lens_index, ex, ey, st.yaw, BORDER_Z, low_border)
+            up = self._warp_plane(mt.upper, lens_index, ex, ey, st.yaw, CENTERLINE_Z, (0, 0, 0, 0))
             if rgb:
                 layer = cv2.cvtColor(low, cv2.COLOR_RGBA2RGB)
                 border_cov = cv2.extractChannel(low, 3)
