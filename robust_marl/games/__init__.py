@@ -1,29 +1,33 @@
 """Exact and learning solvers for small (robust) games.
 
-Normal-form games (:class:`MatrixGame`), Nash equilibria (:func:`solve_nash`),
-robust games with per-player payoff-uncertainty sets
-(:class:`RobustMatrixGame`, :func:`solve_robust_nash`), tabular Markov games
-(:class:`MarkovGame`, Hu & Wellman's grid games, a racing grid), and the
-value-based algorithms: Nash / robust value iteration and Nash / robust
-Nash-Q learning. Every solver reports a gap computed independently of it.
+Modules, bottom up (each imports only those above it):
+
+* ``matrix_game``: normal-form games and the Nash gap;
+* ``payoff_sets``: payoff-uncertainty sets (hull, box, Frobenius ball);
+* ``maximin``: the maximin LP ``max_x min_k x^T v_k`` (HiGHS) and its dual;
+* ``nash``: Nash equilibria of normal-form games (Gambit, HiGHS);
+* ``robust_game``: robust games, worst cases, robust best responses, the
+  robust Nash gap and nature's worst-case choice;
+* ``robust_nash``: robust Nash equilibria of two-player robust games;
+* ``markov_game``, ``grid_games``: tabular Markov games, Hu & Wellman's
+  grid games and a racing grid;
+* ``robust_zero_sum``: robust max-min in zero-sum matrix and Markov games;
+* ``stage_games``: stage games of a Markov game and sticky selection;
+* ``value_iteration``, ``nash_q``: Nash / robust value iteration and
+  Nash-Q / robust Nash-Q learning.
+
+Every solver reports a gap computed from the definitions, apart from it.
 """
 
-from robust_marl.games.grids import (
+from robust_marl.games.grid_games import (
     GRID_ACTIONS,
     grid_game_1,
     grid_game_2,
     grid_state_index,
     racing_grid_game,
 )
-from robust_marl.games.learning import (
-    GameSolution,
-    nash_q,
-    nash_value_iteration,
-    robust_nash_q,
-    robust_value_iteration,
-)
-from robust_marl.games.markov import MarkovGame, with_box_rewards, with_hull_rewards
-from robust_marl.games.matrix import MatrixGame, expected_payoffs, nash_gap
+from robust_marl.games.markov_game import MarkovGame, with_box_rewards, with_hull_rewards
+from robust_marl.games.matrix_game import MatrixGame, expected_payoffs, nash_gap
 from robust_marl.games.nash import (
     Equilibrium,
     NashResult,
@@ -31,18 +35,29 @@ from robust_marl.games.nash import (
     solve_nash,
     solve_zero_sum,
 )
-from robust_marl.games.robust import (
-    RobustEquilibrium,
+from robust_marl.games.nash_q import nash_q, robust_nash_q
+from robust_marl.games.payoff_sets import BallSet, BoxSet, HullSet
+from robust_marl.games.robust_game import (
     RobustMatrixGame,
-    RobustNashResult,
     nature_choice,
     robust_best_response,
     robust_nash_gap,
     robust_values,
-    solve_robust_nash,
+)
+from robust_marl.games.robust_nash import RobustEquilibrium, RobustNashResult, solve_robust_nash
+from robust_marl.games.robust_zero_sum import (
+    RobustZeroSumSolution,
+    ZeroSumMarkovSolution,
+    robust_max_min_operator,
+    robust_zero_sum_value_iteration,
     solve_robust_zero_sum,
 )
-from robust_marl.games.robust_sets import BallSet, BoxSet, HullSet
+from robust_marl.games.value_iteration import (
+    GameSolution,
+    nash_value_iteration,
+    robust_value_iteration,
+    stage_gap,
+)
 
 __all__ = [
     "GRID_ACTIONS",
@@ -57,6 +72,8 @@ __all__ = [
     "RobustEquilibrium",
     "RobustMatrixGame",
     "RobustNashResult",
+    "RobustZeroSumSolution",
+    "ZeroSumMarkovSolution",
     "expected_payoffs",
     "grid_game_1",
     "grid_game_2",
@@ -67,15 +84,18 @@ __all__ = [
     "nature_choice",
     "racing_grid_game",
     "robust_best_response",
+    "robust_max_min_operator",
     "robust_nash_gap",
     "robust_nash_q",
     "robust_value_iteration",
     "robust_values",
+    "robust_zero_sum_value_iteration",
     "select_equilibrium",
     "solve_nash",
     "solve_robust_nash",
     "solve_robust_zero_sum",
     "solve_zero_sum",
+    "stage_gap",
     "with_box_rewards",
     "with_hull_rewards",
 ]

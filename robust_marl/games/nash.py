@@ -18,7 +18,7 @@ Methods (``solve_nash(game, method=...)``):
   two-player games up to 8 actions a side, ``lcp`` above that; for three or
   more players the pure equilibria if there are any, else ``logit``.
 
-Every candidate is re-checked by :func:`~robust_marl.games.matrix.nash_gap`,
+Every candidate is re-checked by :func:`~robust_marl.games.matrix_game.nash_gap`,
 which does not look at how the candidate was found; floating-point
 candidates from Gambit are first polished by re-solving the indifference
 equations on their support. If the chosen method yields nothing within
@@ -43,7 +43,7 @@ import numpy as np
 import pygambit as gbt
 from scipy.optimize import linprog
 
-from robust_marl.games.matrix import (
+from robust_marl.games.matrix_game import (
     FloatArray,
     MatrixGame,
     Profile,

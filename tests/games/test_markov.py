@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 
 from robust_marl.games import (
+    BallSet,
+    BoxSet,
     HullSet,
     MarkovGame,
     grid_game_1,
@@ -81,15 +83,49 @@ def test_nash_value_iteration_grid_game_1_shortest_paths() -> None:
     assert sol.curve["residual"][-1] <= 1e-9 and sol.converged
 
 
-def test_robust_value_iteration_uniform_box_lowers_values() -> None:
+def test_uniform_box_without_terminal_states_shifts_values_only() -> None:
+    """The design oracle: with the same box radius in every state of a game that never ends,
+    equilibria are unchanged and every value drops by radius / (1 - gamma)."""
     g = grid_game_1()
+    endless = MarkovGame(
+        g.transitions, g.rewards, g.gamma, g.start_state, None, None, g.state_names
+    )
     r = 0.5
-    nominal = nash_value_iteration(g, tie_tol=0.1)
-    robust = robust_value_iteration(with_box_rewards(g, r), tie_tol=0.1)
+    nominal = nash_value_iteration(endless, tie_tol=0.1)
+    robust = robust_value_iteration(with_box_rewards(endless, r), tie_tol=0.1)
     np.testing.assert_allclose(robust.values, nominal.values - r / (1 - GAMMA), atol=1e-8)
     for p, q in zip(robust.policy, nominal.policy, strict=True):
         for s, t in zip(p, q, strict=True):
             np.testing.assert_allclose(s, t)
+
+
+def test_box_rewards_leave_terminal_states_at_zero() -> None:
+    """A finished game pays nothing in every arena: the terminal state's set is {0}, so nature
+    charges the radius only on the four moves to the goals (it charged it forever before)."""
+    g = grid_game_1()
+    r = 0.5
+    boxed = with_box_rewards(g, r)
+    term = int(np.flatnonzero(g.terminal)[0])
+    assert boxed.reward_sets is not None
+    for u in boxed.reward_sets[term]:
+        assert isinstance(u, BoxSet) and not np.any(u.lower) and not np.any(u.upper)
+    robust = robust_value_iteration(boxed, tie_tol=0.1)
+    np.testing.assert_allclose(robust.values[:, term], 0.0, atol=1e-12)
+    charged = r * sum(GAMMA**t for t in range(4))
+    expected = 100.0 * GAMMA**3 - charged
+    np.testing.assert_allclose(robust.values[:, g.start_state], [expected, expected], atol=1e-8)
+
+
+def test_terminal_reward_sets_must_be_zero() -> None:
+    g = grid_game_1()
+    term = int(np.flatnonzero(g.terminal)[0])
+    zero = np.zeros(g.n_actions)
+    sets = [[HullSet([zero]), HullSet([zero])] for _ in range(g.n_states)]
+    MarkovGame(g.transitions, g.rewards, g.gamma, g.start_state, g.terminal, sets)
+    for bad in (HullSet([zero, zero - 1.0]), BoxSet(zero - 1.0, zero), BallSet(zero, 0.1)):
+        sets[term] = [bad, HullSet([zero])]
+        with pytest.raises(ValueError, match=rf"reward_sets\[{term}\]\[0\].*terminal"):
+            MarkovGame(g.transitions, g.rewards, g.gamma, g.start_state, g.terminal, sets)
 
 
 def test_robust_value_iteration_hull_is_worst_case() -> None:

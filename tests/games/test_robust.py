@@ -12,6 +12,7 @@ from robust_marl.games import (
     HullSet,
     MatrixGame,
     RobustMatrixGame,
+    nash_gap,
     nature_choice,
     robust_best_response,
     robust_nash_gap,
@@ -155,7 +156,9 @@ def test_robust_zero_sum_single_lp() -> None:
     rng = np.random.default_rng(12)
     for _ in range(10):
         verts = rng.normal(size=(3, 4, 5))
-        x, value, k, y = solve_robust_zero_sum(verts)
+        res = solve_robust_zero_sum(verts)
+        x, value, k, y = res  # unpacks as (strategy, value, worst_vertex, worst_column)
+        assert res.strategy is x and res.worst_vertex == k and res.worst_column is y
         # Independent: the column player and nature jointly pick a (vertex, column) pair,
         # so the value is that of the stacked zero-sum game, solved as an ordinary LP.
         stacked = np.concatenate(list(verts), axis=1)
@@ -203,9 +206,15 @@ def test_hull_with_mixed_nature_is_nontrivial() -> None:
     x, v = robust_best_response(game, 0, ([0.5, 0.5], [0.5, 0.5]))
     np.testing.assert_allclose(x, [0.5, 0.5], atol=1e-9)
     assert v == pytest.approx(0.25)
-    nat = nature_choice(game, (x, np.array([0.5, 0.5])))
-    assert robust_nash_gap(game, (x, np.array([0.5, 0.5]))) >= 0.0
-    assert game.sets[0].contains(nat[0])
+    y = np.array([0.5, 0.5])
+    # (x, y) is a robust equilibrium: the row player's worst case 0.25 equals its best response.
+    assert robust_nash_gap(game, (x, y)) == pytest.approx(0.0, abs=1e-12)
+    # Against y, the pure row 0 is worst off under a2 (value 0): a deviation gap of 0.25.
+    assert robust_nash_gap(game, ([1.0, 0.0], y)) == pytest.approx(0.25, abs=1e-12)
+    # Only the even mix of the vertices keeps the row player indifferent, hence at a best response.
+    nat = nature_choice(game, (x, y))
+    np.testing.assert_allclose(nat[0], 0.5 * (a1 + a2), atol=1e-9)
+    assert nash_gap(MatrixGame(list(nat)), (x, y)) <= 1e-12
 
 
 def test_robust_bad_input() -> None:
@@ -224,3 +233,45 @@ def test_robust_bad_input() -> None:
         BoxSet(np.ones((2, 2)), np.zeros((2, 2)))
     with pytest.raises(ValueError, match="radius"):
         BallSet(np.zeros((2, 2)), -1.0)
+
+
+def _nature_games(kind: str, count: int, seed: int) -> list[RobustMatrixGame]:
+    """Random games of 2-5 actions a side; hulls of 3 to 6 arrays per player."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(count):
+        m, n = (int(v) for v in rng.integers(2, 6, size=2))
+        a, b = rng.normal(size=(m, n)), rng.normal(size=(m, n))
+        nominal = MatrixGame([a, b])
+        if kind == "box":
+            radii = [rng.uniform(0, 0.5, size=(m, n)) for _ in range(2)]
+            out.append(RobustMatrixGame.box(nominal, radii))
+        elif kind == "ball":
+            out.append(RobustMatrixGame.ball(nominal, float(rng.uniform(0.1, 1.0))))
+        else:
+            k = int(rng.integers(2, 6))
+            verts = [
+                np.concatenate([p[None], p + 0.5 * rng.normal(size=(k, m, n))]) for p in (a, b)
+            ]
+            out.append(RobustMatrixGame.hull(nominal, verts))
+    return out
+
+
+@pytest.mark.parametrize("kind", ["hull", "box", "ball"])
+def test_nature_choice_makes_the_profile_a_nash_equilibrium(kind: str) -> None:
+    """At a robust equilibrium, nature's arrays lie in the sets, attain the worst case, and the
+    profile is a Nash equilibrium of the game made of them (the saddle-point characterisation).
+
+    Before the tolerance-based active-vertex filter, 5 of these 20 hull games failed (Nash gap
+    up to 0.25 in nature's game): a 1e-9 filter dropped vertices the LP had weighted.
+    """
+    for game in _nature_games(kind, 20, seed=7):
+        res = solve_robust_nash(game, with_nature=False)
+        assert res.converged
+        nat = nature_choice(game, res.strategies)
+        prof = res.strategies
+        assert nash_gap(MatrixGame(list(nat)), prof) <= 1e-7
+        joint = np.multiply.outer(*prof)
+        for s, r, v in zip(game.sets, nat, res.values, strict=True):
+            assert s.contains(r, atol=1e-7)
+            assert float(np.sum(r * joint)) == pytest.approx(v, abs=1e-7)

@@ -44,7 +44,7 @@ from itertools import product
 
 import numpy as np
 
-from robust_marl.games.markov import MarkovGame
+from robust_marl.games.markov_game import MarkovGame
 
 __all__ = ["GRID_ACTIONS", "grid_game_1", "grid_game_2", "grid_state_index", "racing_grid_game"]
 

@@ -5,11 +5,13 @@ actions each, a transition tensor ``P[s, a_1, ..., a_N, s']``, one reward
 tensor per agent ``R_i[s, a_1, ..., a_N]`` (the nominal reward), a discount
 ``gamma``, and optionally, per state and agent, an uncertainty set of reward
 arrays over joint actions (``reward_sets[s][i]``, a
-:class:`~robust_marl.games.robust_sets.HullSet`, ``BoxSet`` or ``BallSet``).
+:class:`~robust_marl.games.payoff_sets.HullSet`, ``BoxSet`` or ``BallSet``).
 
 ``terminal`` marks absorbing states (all actions loop back with zero
-nominal reward); they are modelled explicitly, so no algorithm needs a
-special case for them, and learners end an episode on reaching one.
+nominal reward, and a reward set, if any, of just the zero array); they are
+modelled explicitly, so no algorithm needs a special case for them, and
+learners end an episode on reaching one (continuation value 0, which value
+iteration reaches too because terminal states can pay nothing).
 """
 
 from __future__ import annotations
@@ -20,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robust_marl.games.matrix import FloatArray, check_payoff_array
-from robust_marl.games.robust_sets import BallSet, BoxSet, HullSet, UncertaintySet
+from robust_marl.games.matrix_game import FloatArray, check_payoff_array
+from robust_marl.games.payoff_sets import BallSet, BoxSet, HullSet, UncertaintySet
 
 __all__ = ["MarkovGame", "with_box_rewards", "with_hull_rewards"]
 
@@ -113,6 +115,11 @@ class MarkovGame:
                         raise ValueError(
                             f"MarkovGame: reward_sets[{s_idx}][{i}] has shape {u.shape}, joint actions are {p.shape[1:-1]}"
                         )
+                    if term[s_idx] and not _is_zero_set(u):
+                        raise ValueError(
+                            f"MarkovGame: reward_sets[{s_idx}][{i}] belongs to terminal state "
+                            f"{s_idx} and must be the set {{0}} (a terminal state pays nothing)"
+                        )
                 out.append(per)
             sets = tuple(out)
         names = (
@@ -154,11 +161,22 @@ class MarkovGame:
         return int(rng.choice(self.n_states, p=row))
 
 
+def _is_zero_set(u: UncertaintySet) -> bool:
+    """Whether the set holds only the all-zero payoff array."""
+    if isinstance(u, HullSet):
+        return not np.any(u.vertices)
+    if isinstance(u, BoxSet):
+        return not (np.any(u.lower) or np.any(u.upper))
+    return u.radius == 0.0 and not np.any(u.center)
+
+
 def with_hull_rewards(game: MarkovGame, tables: Sequence[Sequence[ArrayLike]]) -> MarkovGame:
     """Copy of ``game`` whose agent i's reward set at each state is the hull of ``tables[i][k][s]``.
 
     ``tables[i]`` is a sequence of K reward tables of shape ``(S, *A)`` (for
     example one per arena's reward function). The nominal reward is kept.
+    Terminal states pay nothing, so every table must be zero there (the
+    :class:`MarkovGame` check names the state otherwise).
     """
     if len(tables) != game.n_agents:
         raise ValueError(
@@ -186,10 +204,18 @@ def with_hull_rewards(game: MarkovGame, tables: Sequence[Sequence[ArrayLike]]) -
 
 
 def with_box_rewards(game: MarkovGame, radius: float) -> MarkovGame:
-    """Copy of ``game`` with a box of the same radius around every nominal reward entry."""
+    """Copy of ``game`` with a box of the same radius around every nominal reward entry.
+
+    Terminal states keep the zero-width set ``{0}``: an absorbing state after
+    the game has ended pays nothing in every arena (widening it would let
+    nature charge ``-radius`` forever after the end, ``-radius / (1 - gamma)``).
+    """
     if not np.isfinite(radius) or radius < 0:
         raise ValueError(f"with_box_rewards: radius must be finite and non-negative, got {radius}")
-    sets = [tuple(BoxSet.around(r[s], radius) for r in game.rewards) for s in range(game.n_states)]
+    sets = [
+        tuple(BoxSet.around(r[s], 0.0 if game.terminal[s] else radius) for r in game.rewards)
+        for s in range(game.n_states)
+    ]
     return MarkovGame(
         game.transitions,
         game.rewards,

@@ -1,20 +1,7 @@
-"""Robust normal-form games: worst-case payoffs, robust best responses, robust Nash equilibria.
+"""Robust Nash equilibria of two-player robust games (:func:`solve_robust_nash`).
 
-In a robust game each player i has a set ``S_i`` of possible payoff arrays
-and evaluates a mixed profile by its worst case ``min_{R in S_i} E[R]``
-(Kardeş et al. 2011). A profile is a robust Nash equilibrium when no player
-can raise its own worst-case payoff by deviating alone; the **robust Nash
-gap** is the largest such gain, computed here from robust best responses:
-
-* hull and box sets: a linear programme (HiGHS). For a hull the best response
-  to the others' mix is ``max_x min_k x^T c_k`` with ``c_k`` the deviation
-  payoffs under vertex k, i.e. ``max t s.t. t <= x^T c_k``; its dual gives
-  nature's mixture over vertices. For a box the inner minimum is the lower
-  corner (probabilities are non-negative), so the LP is ``max x^T c_lower``;
-* ball sets: the worst case has the closed form
-  ``E_center - radius * prod_j ||s_j||``, and the best response
-  ``max_x c^T x - lam ||x||`` over the simplex is ``x ∝ (c + mu)_+`` with
-  ``mu`` the root of ``||(c + mu)_+|| = lam``, found by sorting.
+The game, worst cases, robust best responses and the robust Nash gap are
+defined in :mod:`robust_marl.games.robust_game`.
 
 :func:`solve_robust_nash` (two players) uses the equivalence (for convex
 compact sets) between a robust equilibrium and a profile ``(x, y)`` together
@@ -46,311 +33,30 @@ within ``tol``.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from itertools import product
 
 import numpy as np
 import pygambit as gbt
-from numpy.typing import ArrayLike
-from scipy.optimize import linprog, root
+from scipy.optimize import root
 
-from robust_marl.games.matrix import (
-    FloatArray,
-    MatrixGame,
-    Profile,
-    as_profile,
-    deviation_payoffs,
-)
+from robust_marl.games.matrix_game import FloatArray, MatrixGame
 from robust_marl.games.nash import Selection, select_equilibrium, solve_nash
-from robust_marl.games.robust_sets import (
-    BallSet,
-    BoxSet,
-    HullSet,
-    UncertaintySet,
-    joint_distribution,
+from robust_marl.games.payoff_sets import BallSet, BoxSet, HullSet, UncertaintySet
+from robust_marl.games.robust_game import (
+    RobustEquilibrium,
+    RobustMatrixGame,
+    RobustNashResult,
+    ball_best_response,
+    nature_choice,
+    payoff_scale,
+    robust_best_response,
+    robust_nash_gap,
+    robust_values,
 )
 
-__all__ = [
-    "RobustEquilibrium",
-    "RobustMatrixGame",
-    "RobustNashResult",
-    "ball_best_response",
-    "nature_choice",
-    "robust_best_response",
-    "robust_nash_gap",
-    "robust_values",
-    "solve_robust_nash",
-    "solve_robust_zero_sum",
-]
-
-
-@dataclass(frozen=True)
-class RobustMatrixGame:
-    """A normal-form game whose players' payoffs are uncertain.
-
-    Args:
-        nominal: the nominal game (its shape fixes the sets' shape).
-        sets: one uncertainty set per player.
-        require_nominal: if true (default), every set must contain the
-            nominal payoffs of its player.
-    """
-
-    nominal: MatrixGame
-    sets: tuple[UncertaintySet, ...]
-
-    def __init__(
-        self, nominal: MatrixGame, sets: Sequence[UncertaintySet], require_nominal: bool = True
-    ) -> None:
-        if not isinstance(nominal, MatrixGame):
-            raise ValueError(
-                f"RobustMatrixGame: nominal must be a MatrixGame, got {type(nominal).__name__}"
-            )
-        sets = tuple(sets)
-        if len(sets) != nominal.n_players:
-            raise ValueError(f"RobustMatrixGame: {len(sets)} sets for {nominal.n_players} players")
-        for i, s in enumerate(sets):
-            if not isinstance(s, HullSet | BoxSet | BallSet):
-                raise ValueError(
-                    f"RobustMatrixGame: set {i} is a {type(s).__name__}, not HullSet/BoxSet/BallSet"
-                )
-            if s.shape != nominal.shape:
-                raise ValueError(
-                    f"RobustMatrixGame: set {i} has payoff shape {s.shape}, game has {nominal.shape}"
-                )
-            if require_nominal and not s.contains(nominal.payoffs[i]):
-                raise ValueError(
-                    f"RobustMatrixGame: set {i} does not contain player {i}'s nominal payoffs"
-                )
-        object.__setattr__(self, "nominal", nominal)
-        object.__setattr__(self, "sets", sets)
-
-    @classmethod
-    def box(cls, nominal: MatrixGame, radius: float | Sequence[ArrayLike]) -> RobustMatrixGame:
-        """Box of the given radius (a scalar, or one scalar/array per player) around the nominal."""
-        radii = [radius] * nominal.n_players if np.isscalar(radius) else list(radius)  # type: ignore[arg-type]
-        return cls(
-            nominal, [BoxSet.around(p, r) for p, r in zip(nominal.payoffs, radii, strict=True)]
-        )
-
-    @classmethod
-    def ball(cls, nominal: MatrixGame, radius: float | Sequence[float]) -> RobustMatrixGame:
-        """Frobenius ball of the given radius (scalar or one per player) around the nominal."""
-        radii = [float(radius)] * nominal.n_players if np.isscalar(radius) else list(radius)  # type: ignore[arg-type]
-        return cls(nominal, [BallSet(p, r) for p, r in zip(nominal.payoffs, radii, strict=True)])
-
-    @classmethod
-    def hull(
-        cls, nominal: MatrixGame, vertices: Sequence[ArrayLike], require_nominal: bool = True
-    ) -> RobustMatrixGame:
-        """Convex hull of the given payoff arrays, one stack ``(K, *shape)`` per player."""
-        return cls(nominal, [HullSet(v) for v in vertices], require_nominal)
-
-    @property
-    def n_players(self) -> int:
-        return self.nominal.n_players
-
-    @property
-    def shape(self) -> tuple[int, ...]:
-        return self.nominal.shape
-
-
-@dataclass(frozen=True)
-class RobustEquilibrium:
-    """Strategies, worst-case values, nature's worst-case payoff arrays, robust Nash gap.
-
-    ``nature`` is filled in for a result's selected equilibrium (empty otherwise).
-    """
-
-    strategies: Profile
-    values: FloatArray
-    nature: tuple[FloatArray, ...]
-    gap: float
-
-
-@dataclass(frozen=True)
-class RobustNashResult:
-    """Robust equilibria found, the selected one, the method and whether it met ``tol``."""
-
-    equilibria: tuple[RobustEquilibrium, ...]
-    selected: RobustEquilibrium
-    method: str
-    converged: bool
-
-    @property
-    def strategies(self) -> Profile:
-        return self.selected.strategies
-
-    @property
-    def values(self) -> FloatArray:
-        return self.selected.values
-
-    @property
-    def nature(self) -> tuple[FloatArray, ...]:
-        return self.selected.nature
-
-    @property
-    def gap(self) -> float:
-        return self.selected.gap
-
-
-# ---------------------------------------------------------------------------
-# Worst cases and robust best responses
-
-
-def robust_values(game: RobustMatrixGame, profile: Sequence[ArrayLike]) -> FloatArray:
-    """Each player's worst-case expected payoff under a mixed profile."""
-    prof = as_profile(game.shape, profile)
-    joint = joint_distribution(prof)
-    return np.array([s.worst_value(joint) for s in game.sets])
-
-
-def _two_vertex_value(vectors: FloatArray) -> tuple[FloatArray, float]:
-    """Closed form of ``max_x min(x^T c_1, x^T c_2)``: a pure action or a two-action mix
-    on which both lines are equal (the optimum of a 2-column zero-sum game)."""
-    c1, c2 = vectors
-    m = c1.size
-    pure = np.minimum(c1, c2)
-    a = int(np.argmax(pure))
-    best_x, best_v = np.eye(m)[a], float(pure[a])
-    d = c1 - c2
-    pos, neg = np.flatnonzero(d > 0), np.flatnonzero(d < 0)
-    if pos.size and neg.size:
-        da, db = d[pos][:, None], d[neg][None, :]
-        p = -db / (da - db)
-        vals = p * c1[pos][:, None] + (1 - p) * c1[neg][None, :]
-        i, j = np.unravel_index(int(np.argmax(vals)), vals.shape)
-        if vals[i, j] > best_v:
-            best_v = float(vals[i, j])
-            best_x = np.zeros(m)
-            best_x[pos[i]], best_x[neg[j]] = p[i, j], 1 - p[i, j]
-    return best_x, best_v
-
-
-def _hull_value(vectors: FloatArray) -> tuple[FloatArray, float]:
-    """``max_x min_k x^T vectors[k]`` (closed form for one or two vertices, else the LP)."""
-    if vectors.shape[0] == 1:
-        a = int(np.argmax(vectors[0]))
-        return np.eye(vectors.shape[1])[a], float(vectors[0, a])
-    if vectors.shape[0] == 2:
-        return _two_vertex_value(vectors)
-    x, v, _ = _hull_response(vectors)
-    return x, v
-
-
-def _hull_response(vectors: FloatArray) -> tuple[FloatArray, float, FloatArray]:
-    """``max_x min_k x^T vectors[k]``: strategy, value and nature's mixture over k (LP dual)."""
-    k, m = vectors.shape
-    res = linprog(
-        c=np.r_[np.zeros(m), -1.0],
-        A_ub=np.c_[-vectors, np.ones(k)],
-        b_ub=np.zeros(k),
-        A_eq=np.r_[np.ones(m), 0.0][None, :],
-        b_eq=[1.0],
-        bounds=[(0, None)] * m + [(None, None)],
-        method="highs",
-    )
-    if res.status != 0:  # pragma: no cover - bounded feasible LP
-        raise RuntimeError(f"robust best-response LP failed: {res.message}")
-    x = np.clip(res.x[:m], 0.0, None)
-    z = np.clip(-np.asarray(res.ineqlin.marginals), 0.0, None)
-    z = z / z.sum() if z.sum() > 0 else np.eye(k)[int(np.argmin(vectors @ x))]
-    return x / x.sum(), float(np.min(vectors @ (x / x.sum()))), z
-
-
-def ball_best_response(c: FloatArray, lam: float) -> FloatArray:
-    """Maximiser of ``c^T x - lam * ||x||_2`` over the probability simplex (closed form).
-
-    KKT: on the support ``x ∝ c + mu`` and ``||(c + mu)_+|| = lam``; sorting
-    ``c`` gives the support size and a quadratic gives ``mu``.
-    """
-    m = c.size
-    if lam <= 0.0:
-        x = np.zeros(m)
-        x[int(np.argmax(c))] = 1.0
-        return x
-    cs = np.sort(c)[::-1]
-    s1 = np.cumsum(cs)
-    s2 = np.cumsum(cs * cs)
-    mu = -cs[0] + lam  # support of size one
-    for j in range(1, m + 1):
-        disc = s1[j - 1] ** 2 - j * (s2[j - 1] - lam * lam)
-        mu_j = (-s1[j - 1] + np.sqrt(max(disc, 0.0))) / j
-        upper_ok = j == m or cs[j] + mu_j <= 0.0
-        if cs[j - 1] + mu_j >= 0.0 and upper_ok:
-            mu = mu_j
-            break
-    w = np.clip(c + mu, 0.0, None)
-    if w.sum() <= 0.0:  # pragma: no cover - numerical corner
-        w = (c == c.max()).astype(np.float64)
-    return w / w.sum()
-
-
-def robust_best_response(
-    game: RobustMatrixGame, player: int, profile: Sequence[ArrayLike]
-) -> tuple[FloatArray, float]:
-    """Player ``player``'s robust best response to the others' strategies and its worst-case value."""
-    if not 0 <= player < game.n_players:
-        raise ValueError(f"player {player} out of range for {game.n_players} players")
-    return _robust_br(game, player, as_profile(game.shape, profile))
-
-
-def _dev(arr: FloatArray, prof: Profile, player: int) -> FloatArray:
-    """Deviation payoffs, with a fast path for two players."""
-    if len(prof) == 2:
-        return arr @ prof[1] if player == 0 else prof[0] @ arr
-    return deviation_payoffs(arr, prof, player)
-
-
-def _robust_br(game: RobustMatrixGame, player: int, prof: Profile) -> tuple[FloatArray, float]:
-    s = game.sets[player]
-    if isinstance(s, HullSet):
-        if len(prof) == 2:
-            vecs = s.vertices @ prof[1] if player == 0 else prof[0] @ s.vertices
-        else:
-            vecs = np.stack([deviation_payoffs(v, prof, player) for v in s.vertices])
-        return _hull_value(vecs)
-    if isinstance(s, BoxSet):
-        return _hull_value(_dev(s.lower, prof, player)[None, :])
-    c = _dev(s.center, prof, player)
-    lam = s.radius * math.prod(float(np.linalg.norm(p)) for j, p in enumerate(prof) if j != player)
-    x = ball_best_response(c, lam)
-    return x, float(c @ x - lam * np.linalg.norm(x))
-
-
-def robust_nash_gap(game: RobustMatrixGame, profile: Sequence[ArrayLike]) -> float:
-    """Largest gain in worst-case payoff any player gets by a unilateral robust best response."""
-    prof = as_profile(game.shape, profile)
-    joint = joint_distribution(prof)
-    vals = [s.worst_value(joint) for s in game.sets]
-    return max(max(0.0, _robust_br(game, i, prof)[1] - vals[i]) for i in range(game.n_players))
-
-
-def nature_choice(game: RobustMatrixGame, profile: Sequence[ArrayLike]) -> tuple[FloatArray, ...]:
-    """Worst-case payoff array of each player at the profile.
-
-    For a hull this is the mixture of vertices given by the dual of the
-    player's best-response LP: it attains the minimum at the profile and,
-    at a robust equilibrium, makes the player's strategy a best response.
-    """
-    prof = as_profile(game.shape, profile)
-    joint = joint_distribution(prof)
-    out = []
-    for i, s in enumerate(game.sets):
-        if isinstance(s, HullSet):
-            vecs = np.stack([deviation_payoffs(v, prof, i) for v in s.vertices])
-            vals = vecs @ prof[i]
-            _, _, z = _hull_response(vecs)
-            # Keep only vertices that attain the minimum at the profile itself.
-            active = vals <= vals.min() + 1e-9 * max(1.0, float(np.abs(vals).max()))
-            if not np.any(z[active] > 0):
-                z = active.astype(np.float64)
-            z = np.where(active, z, 0.0)
-            out.append(np.tensordot(z / z.sum(), s.vertices, axes=1))
-        else:
-            out.append(s.worst_case(joint))
-    return tuple(out)
+__all__ = ["solve_robust_nash"]
 
 
 def _equilibrium(game: RobustMatrixGame, profile: Sequence[FloatArray]) -> RobustEquilibrium:
@@ -377,9 +83,18 @@ def _pure_robust_equilibria(game: RobustMatrixGame) -> list[RobustEquilibrium]:
             worst.append(s.lower)
         else:
             worst.append(s.center - s.radius)
-    br0 = np.array([_robust_br(game, 0, (eye_m[0], eye_n[b]))[1] for b in range(n)])
-    br1 = np.array([_robust_br(game, 1, (eye_m[a], eye_n[0]))[1] for a in range(m)])
-    tol = 1e-12 * _scale(game)
+    tol = 1e-12 * payoff_scale(game)
+    # The best pure deviation bounds a robust best-response value from below, so only cells
+    # that are pure equilibria of the entry-wise worst-case game need the exact LP values.
+    cand = (worst[0] >= worst[0].max(axis=0, keepdims=True) - tol) & (
+        worst[1] >= worst[1].max(axis=1, keepdims=True) - tol
+    )
+    br0 = np.full(n, np.inf)
+    br1 = np.full(m, np.inf)
+    for b in np.flatnonzero(cand.any(axis=0)):
+        br0[b] = robust_best_response(game, 0, (eye_m[0], eye_n[b]))[1]
+    for a in np.flatnonzero(cand.any(axis=1)):
+        br1[a] = robust_best_response(game, 1, (eye_m[a], eye_n[0]))[1]
     gap0, gap1 = br0[None, :] - worst[0], br1[:, None] - worst[1]
     ok = (gap0 <= tol) & (gap1 <= tol)
     # Values and gaps are known from the enumeration itself.
@@ -420,6 +135,54 @@ def _views(game: RobustMatrixGame) -> list[_View]:
     return out
 
 
+def _gap_bound(
+    views: list[_View], prof: list[FloatArray], zs: list[FloatArray], active: list[list[int]]
+) -> float:
+    """An upper bound on the robust Nash gap without an LP (cheap screening).
+
+    Hull: for any nature weights ``z``, the best-response value is at most
+    ``max_a (z^T c)_a`` (weak duality), here with Newton's weights. Box and
+    ball: the exact gap (a pure best response; the closed-form ball response).
+    """
+    bound = 0.0
+    for i, v in enumerate(views):
+        own, other = prof[i], prof[1 - i]
+        if v.kind == "hull":
+            devs = v.mats @ other  # (K, m_own)
+            z = np.zeros(devs.shape[0])
+            z[active[i]] = np.clip(zs[i], 0.0, None)
+            if z.sum() <= 0:
+                return np.inf
+            best = float((z / z.sum() @ devs).max())
+            bound = max(bound, best - float((devs @ own).min()))
+        elif v.kind == "box":
+            dev = v.mats[0] @ other
+            bound = max(bound, float(dev.max() - dev @ own))
+        else:
+            c = v.mats[0] @ other
+            lam = v.radius * float(np.linalg.norm(other))
+            x = ball_best_response(c, lam)
+            best = float(c @ x - lam * np.linalg.norm(x))
+            bound = max(bound, best - float(c @ own - lam * np.linalg.norm(own)))
+    return bound
+
+
+def _pure_deviation_gap(views: list[_View], prof: Sequence[FloatArray]) -> float:
+    """A lower bound on the robust Nash gap without an LP: pure deviations only (ordering)."""
+    gap = 0.0
+    for i, v in enumerate(views):
+        own, other = prof[i], prof[1 - i]
+        if v.kind == "ball":
+            c = v.mats[0] @ other
+            lam = v.radius * float(np.linalg.norm(other))
+            worst = float(c @ own - lam * np.linalg.norm(own))
+            gap = max(gap, float((c - lam).max()) - worst)
+            continue
+        devs = v.mats @ other
+        gap = max(gap, float(devs.min(axis=0).max() - (devs @ own).min()))
+    return gap
+
+
 def _refine(
     game: RobustMatrixGame,
     views: list[_View],
@@ -429,7 +192,7 @@ def _refine(
 ) -> RobustEquilibrium | None:
     """Active-set Newton refinement of a start profile; ``None`` if it does not reach ``tol``."""
     strat = [np.asarray(s, dtype=np.float64) for s in start]
-    scale = _scale(game)
+    scale = payoff_scale(game)
     eps = 1e-9
     supp = [[int(a) for a in np.flatnonzero(s > eps)] for s in strat]
     # Nature's active vertices and initial mixture.
@@ -450,11 +213,12 @@ def _refine(
             return None
         strat, zs, extras = sol
         clipped = [np.clip(s, 0, None) / np.clip(s, 0, None).sum() for s in strat]
-        if (
-            all(np.all(s >= -1e-10) for s in strat)
-            and robust_nash_gap(game, clipped) <= tol * scale
+        if all(np.all(s >= -1e-10) for s in strat) and (
+            _gap_bound(views, clipped, zs, active) <= tol * scale
         ):
-            return _equilibrium(game, clipped)
+            eq = _equilibrium(game, clipped)  # the exact gap, by the definition's LPs
+            if eq.gap <= tol * scale:
+                return eq
         changed = False
         for i, v in enumerate(views):
             own, other = strat[i], strat[1 - i]
@@ -567,8 +331,58 @@ def _newton(
                 out.append(np.array([own.sum() - 1.0]))
         return np.concatenate(out)
 
+    starts = np.cumsum([0] + [sum(lay) for lay in layout])
+
+    def jacobian(vec: np.ndarray) -> np.ndarray:
+        """Analytic Jacobian of ``residual`` (the system is bilinear, plus the ball's norm)."""
+        full, zs, _ = unpack(vec)
+        jac = np.zeros((vec.size, vec.size))
+        row = 0
+        for i, v in enumerate(views):
+            own, other = full[i], full[1 - i]
+            sa, sb = supp[i], supp[1 - i]
+            ns, nz, _ = layout[i]
+            p_own = starts[i]
+            p_z, p_ex = p_own + ns, p_own + ns + nz
+            p_other = starts[1 - i]
+            cols_other = p_other + np.arange(len(sb))
+            if v.kind == "hull":
+                mats = v.mats[active[i]]  # (T, m_own, m_other)
+                mix = np.tensordot(zs[i], mats, axes=1)
+                r1 = row + np.arange(ns)
+                jac[np.ix_(r1, p_z + np.arange(nz))] = (mats @ other)[:, sa].T
+                jac[np.ix_(r1, cols_other)] = mix[np.ix_(sa, sb)]
+                jac[r1, p_ex] = -1.0
+                r2 = row + ns + np.arange(nz)
+                jac[np.ix_(r2, p_own + np.arange(ns))] = (mats @ other)[:, sa]
+                jac[np.ix_(r2, cols_other)] = np.einsum("a,kab->kb", own, mats)[:, sb]
+                jac[r2, p_ex + 1] = -1.0
+                jac[row + ns + nz, p_own : p_own + ns] = 1.0
+                jac[row + ns + nz + 1, p_z : p_z + nz] = 1.0
+                row += ns + nz + 2
+                continue
+            r1 = row + np.arange(ns)
+            if v.kind == "box":
+                jac[np.ix_(r1, cols_other)] = v.mats[0][np.ix_(sa, sb)]
+                jac[r1, p_ex] = -1.0
+            else:
+                n_other = max(float(np.linalg.norm(other)), 1e-300)
+                n_own = max(float(np.linalg.norm(own)), 1e-300)
+                lam = v.radius * n_other
+                o = own[sa]
+                jac[np.ix_(r1, p_own + np.arange(ns))] = -lam * (
+                    np.eye(ns) / n_own - np.outer(o, o) / n_own**3
+                )
+                jac[np.ix_(r1, cols_other)] = v.mats[0][np.ix_(sa, sb)] - v.radius * np.outer(
+                    o / n_own, other[sb] / n_other
+                )
+                jac[r1, p_ex] = 1.0
+            jac[row + ns, p_own : p_own + ns] = 1.0
+            row += ns + 1
+        return jac
+
     try:
-        res = root(residual, np.array(x0), method="hybr", tol=1e-15)
+        res = root(residual, np.array(x0), jac=jacobian, method="hybr", tol=1e-15)
     except (ValueError, np.linalg.LinAlgError):  # pragma: no cover - singular start
         return None
     if not np.all(np.isfinite(res.x)) or np.max(np.abs(residual(res.x))) > 1e-9:
@@ -578,8 +392,27 @@ def _newton(
     return full, zs, extras
 
 
-def _scale(game: RobustMatrixGame) -> float:
-    return max(1.0, max(float(np.abs(p).max()) for p in game.nominal.payoffs))
+def _start_games(game: RobustMatrixGame, limit: int = 6) -> Iterator[MatrixGame]:
+    """Bimatrix games whose equilibria seed the refinement, cheapest guesses first.
+
+    A robust equilibrium is a Nash equilibrium of the game of nature's
+    choices, so games of points of the sets are natural guesses: the centroids
+    (hull: mean vertex; box: lower corner; ball: centre), the nominal game,
+    then every pair of representative points.
+    """
+    centroid = [
+        s.vertices.mean(axis=0)
+        if isinstance(s, HullSet)
+        else s.lower
+        if isinstance(s, BoxSet)
+        else s.center
+        for s in game.sets
+    ]
+    yield MatrixGame(centroid)
+    yield game.nominal
+    reps = [_representatives(s, limit) for s in game.sets]
+    for ra, rb in product(*reps):
+        yield MatrixGame([ra, rb])
 
 
 def _representatives(s: UncertaintySet, limit: int = 6) -> list[FloatArray]:
@@ -641,7 +474,7 @@ def solve_robust_nash(
         raise ValueError(f"solve_robust_nash needs a RobustMatrixGame, got {type(game).__name__}")
     if game.n_players != 2:
         raise ValueError(f"solve_robust_nash handles two players, game has {game.n_players}")
-    scale = _scale(game)
+    scale = payoff_scale(game)
     if all(isinstance(s, BoxSet) for s in game.sets):
         lower = MatrixGame([s.lower for s in game.sets])  # type: ignore[union-attr]
         nres = solve_nash(lower, method="enummixed" if min(game.shape) <= 8 else "lcp")
@@ -654,13 +487,6 @@ def solve_robust_nash(
         return _finish(
             found, "pure_enumeration", selection, tie_tol, tol * scale, game, with_nature
         )
-    reps = [_representatives(s) for s in game.sets]
-    starts: list[list[FloatArray]] = []
-    for ra, rb in product(*reps):
-        sub = solve_nash(
-            MatrixGame([ra, rb]), method="enummixed" if min(game.shape) <= 6 else "lcp"
-        )
-        starts += [list(e.strategies) for e in sub.equilibria]
     method = "vertex_games+newton"
     tried: list[tuple[float, list[FloatArray]]] = []
 
@@ -674,12 +500,20 @@ def solve_robust_nash(
         if ref is not None:
             found.append(ref)
 
-    # Cheapest first: candidates closest to equilibrium are tried first.
-    starts.sort(key=lambda st: robust_nash_gap(game, st))
-    for st in starts:
-        if max(int(np.count_nonzero(p > 1e-12)) for p in st) == 1 and found:
-            continue  # pure candidates are already covered by the enumeration
-        consider(st)
+    # Start games in order, solved only while no equilibrium is found: the centroid of
+    # each set, the nominal game, then pairs of representative points. Within a game,
+    # the candidates closest to equilibrium (pure deviations only, no LP) go first.
+    for sub in _start_games(game):
+        nash_eqs = solve_nash(sub, method="enummixed" if min(game.shape) <= 6 else "lcp").equilibria
+        starts = sorted(
+            (list(e.strategies) for e in nash_eqs), key=lambda st: _pure_deviation_gap(views, st)
+        )
+        for st in starts:
+            if max(int(np.count_nonzero(p > 1e-12)) for p in st) == 1 and found:
+                continue  # pure candidates are already covered by the enumeration
+            consider(st)
+            if found and not find_all:
+                break
         if found and not find_all:
             break
     if not found:
@@ -721,7 +555,7 @@ def _continuation(
             strat = list(ref.strategies)
         gap = robust_nash_gap(game, strat)
         tried.append((gap, strat))
-        if ok and gap <= tol * _scale(game):
+        if ok and gap <= tol * payoff_scale(game):
             out.append(_equilibrium(game, strat))
     return out
 
@@ -751,26 +585,3 @@ def _finish(
             sel.strategies, sel.values, nature_choice(game, sel.strategies), sel.gap
         )
     return RobustNashResult(tuple(pool), pool[idx], method, bool(ok))
-
-
-def solve_robust_zero_sum(vertices: ArrayLike) -> tuple[FloatArray, float, int, FloatArray]:
-    """Robust zero-sum game with the row player's payoff in the hull of ``vertices``.
-
-    The column player and nature together minimise, so the row player's
-    robust max-min value is one LP: ``max_x min_{k, y} x^T A_k y``, i.e.
-    ``max t s.t. t <= (x^T A_k)_j`` for every vertex k and column j.
-
-    Returns:
-        ``(x, value, k, y)``: the row player's max-min strategy, the value, and
-        a worst-case vertex and (pure) column strategy against ``x``.
-    """
-    hull = HullSet(vertices)
-    if hull.vertices.ndim != 3:
-        raise ValueError(
-            f"solve_robust_zero_sum: vertices must have shape (K, m, n), got {hull.vertices.shape}"
-        )
-    k, m, n = hull.vertices.shape
-    cols = np.transpose(hull.vertices, (0, 2, 1)).reshape(k * n, m)  # each row: one (k, j) column
-    x, val, _ = _hull_response(cols)
-    worst = int(np.argmin(cols @ x))
-    return x, val, worst // n, np.eye(n)[worst % n]

@@ -10,7 +10,7 @@ the game). Three kinds:
 Each set answers two questions for a mixed profile: the worst-case expected
 payoff (``worst_value``) and a payoff array attaining it (``worst_case``),
 and gives the robust best response of its player
-(:func:`robust_best_response` in :mod:`robust_marl.games.robust`).
+(:func:`robust_best_response` in :mod:`robust_marl.games.robust_nash`).
 
 Worst cases, with ``P = s_1 ⊗ ... ⊗ s_N`` the joint distribution:
 
@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import linprog
 
-from robust_marl.games.matrix import FloatArray, check_payoff_array
+from robust_marl.games.matrix_game import FloatArray, check_payoff_array
 
 __all__ = ["BallSet", "BoxSet", "HullSet", "UncertaintySet", "joint_distribution", "shift_set"]
 

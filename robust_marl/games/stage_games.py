@@ -1,0 +1,218 @@
+"""Stage games of a Markov game, and the sticky equilibrium-selection rule.
+
+At state ``s``, with a continuation ``C_i(s, a)`` for every agent (``gamma
+* sum_s' P(s'|s,a) V_i(s')`` in value iteration, a learned estimate in
+Nash-Q), agent i's stage payoff at joint action ``a`` is
+
+* nominal: ``R_i(s, a) + C_i(s, a)``, a :class:`MatrixGame`;
+* robust: any array of ``{R + C_i(s) : R in reward_sets[s][i]}``, a
+  :class:`RobustMatrixGame` solved by
+  :func:`~robust_marl.games.robust_nash.solve_robust_nash`.
+
+**Sticky selection.** A general-sum stage game can have several equilibria,
+and a rule that picks afresh in every backup (say the largest welfare) can
+flip between two of them from one sweep to the next when each choice
+changes the continuation values that make the other one best: value
+iteration then cycles instead of converging (the racing grid does, at
+states with self-loops). The rule here is the one of Hu & Wellman's
+cached Nash-Q: keep the profile chosen at the previous backup of the state
+while it is still an equilibrium of the current stage game (its Nash gap,
+or robust Nash gap, at most ``sticky_tol`` times the stage game's payoff
+scale); only when it is not is the stage game solved again and a profile
+picked by ``selection`` (``"welfare"`` or ``"first"``, see
+:func:`~robust_marl.games.nash.select_equilibrium`). The first backup of a
+state has no previous profile and uses ``selection``. Value iteration and
+Nash-Q share this class, so both apply the same rule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from robust_marl.games.markov_game import MarkovGame
+from robust_marl.games.matrix_game import FloatArray, MatrixGame, Profile, values_and_gap
+from robust_marl.games.nash import solve_nash
+from robust_marl.games.payoff_sets import joint_distribution, shift_set
+from robust_marl.games.robust_game import (
+    RobustMatrixGame,
+    nature_choice,
+    robust_nash_gap,
+    robust_values,
+)
+from robust_marl.games.robust_nash import solve_robust_nash
+
+__all__ = ["StageGames", "StageSolution"]
+
+
+@dataclass(frozen=True)
+class StageSolution:
+    """A selected stage equilibrium.
+
+    Attributes:
+        profile: the agents' strategies.
+        values: ``(N,)`` each agent's (worst-case) stage value at the profile.
+        nature: ``(N, *A)`` the reward tables the values are taken under:
+            the nominal rewards, or nature's worst-case rewards (robust);
+            NaN when not asked for.
+        kept: whether the previous profile was kept (sticky rule).
+    """
+
+    profile: Profile
+    values: FloatArray
+    nature: FloatArray
+    kept: bool
+
+
+def _welfare_shortcut(payoff: FloatArray, tie_tol: float) -> Profile | None:
+    """The welfare rule's choice when a pure equilibrium is the only joint action whose
+    welfare is within ``tie_tol`` of the best pure equilibrium's; otherwise ``None``.
+
+    A mixed equilibrium's welfare is an average over at least two joint actions,
+    so it is then below that pure equilibrium's welfare: this is the welfare
+    rule's choice without enumerating mixed equilibria.
+    """
+    best = np.ones(payoff.shape[1:], dtype=bool)
+    for i, p in enumerate(payoff):
+        best &= p >= p.max(axis=i, keepdims=True)
+    if not best.any():
+        return None
+    welfare = payoff.sum(axis=0)
+    top = float(welfare[best].max())
+    near = welfare >= top - tie_tol
+    if int(near.sum()) != 1:
+        return None
+    idx = np.unravel_index(int(np.argmax(np.where(best, welfare, -np.inf))), welfare.shape)
+    return tuple(np.eye(n)[int(k)] for k, n in zip(idx, welfare.shape, strict=True))
+
+
+class StageGames:
+    """Builds and solves the stage games of one Markov game (see the module docstring).
+
+    Args:
+        game: the Markov game (``robust`` needs ``reward_sets`` and two agents).
+        robust: robust stage games (worst case over the reward sets) or nominal ones.
+        selection: ``"welfare"`` or ``"first"``, used when a stage game is solved anew.
+        tie_tol: tolerance for welfare ties.
+        sticky_tol: a previous profile is kept while its (robust) Nash gap is at
+            most ``sticky_tol * max(1, largest absolute stage payoff)``.
+    """
+
+    def __init__(
+        self,
+        game: MarkovGame,
+        robust: bool,
+        selection: str,
+        tie_tol: float,
+        sticky_tol: float,
+        refresh_tol: float = float("inf"),
+    ) -> None:
+        if selection not in ("welfare", "first"):
+            raise ValueError(f"selection must be 'welfare' or 'first', got {selection!r}")
+        if not sticky_tol >= 0.0:
+            raise ValueError(f"sticky_tol must be non-negative, got {sticky_tol}")
+        if robust:
+            if game.reward_sets is None:
+                raise ValueError(
+                    "robust solver needs a MarkovGame with reward_sets (see with_hull_rewards)"
+                )
+            if game.n_agents != 2:
+                raise ValueError(
+                    f"robust stage games are solved for two agents, game has {game.n_agents}"
+                )
+        self.game = game
+        self.robust = robust
+        self.selection = selection
+        self.tie_tol = tie_tol
+        self.sticky_tol = sticky_tol
+        self.refresh_tol = refresh_tol
+        self._profile: list[Profile | None] = [None] * game.n_states
+        self._selected_at = np.full((game.n_agents, *game.rewards[0].shape), np.nan)
+        self.rewards = np.stack(game.rewards)  # (N, S, *A)
+
+    def nominal_game(self, s: int, cont: FloatArray) -> MatrixGame:
+        """The nominal stage game at ``s``: rewards plus continuation ``cont`` ``(N, *A)``."""
+        return MatrixGame(list(self.rewards[:, s] + cont))
+
+    def robust_game(self, s: int, cont: FloatArray) -> RobustMatrixGame:
+        """The robust stage game at ``s``: each agent's reward set shifted by its continuation."""
+        sets = self.game.reward_sets
+        assert sets is not None
+        shifted = [shift_set(u, c) for u, c in zip(sets[s], cont, strict=True)]
+        return RobustMatrixGame(self.nominal_game(s, cont), shifted, require_nominal=False)
+
+    def scale(self, s: int, cont: FloatArray) -> float:
+        """``max(1, largest absolute nominal stage payoff)``: the unit of ``sticky_tol``."""
+        return max(1.0, float(np.abs(self.rewards[:, s] + cont).max()))
+
+    def gap(self, s: int, cont: FloatArray, profile: Profile) -> float:
+        """(Robust) Nash gap of ``profile`` in the stage game, from the definitions alone."""
+        if self.robust:
+            return robust_nash_gap(self.robust_game(s, cont), profile)
+        return values_and_gap(self.nominal_game(s, cont), profile)[1]
+
+    def evaluate(
+        self, s: int, cont: FloatArray, profile: Profile, need_nature: bool
+    ) -> StageSolution:
+        """Values (and nature's tables) of a given profile, as a kept solution."""
+        if not self.robust:
+            joint = joint_distribution(profile)
+            payoff = self.rewards[:, s] + cont
+            vals = np.array([float(np.sum(p * joint)) for p in payoff])
+            return StageSolution(profile, vals, self.rewards[:, s].copy(), True)
+        rg = self.robust_game(s, cont)
+        vals = robust_values(rg, profile)
+        return StageSolution(profile, vals, self._nature(rg, profile, cont, need_nature), True)
+
+    def _nature(
+        self, rg: RobustMatrixGame, profile: Profile, cont: FloatArray, need_nature: bool
+    ) -> FloatArray:
+        if not need_nature:
+            return np.full(self.rewards.shape[:1] + self.rewards.shape[2:], np.nan)
+        return np.stack([n - c for n, c in zip(nature_choice(rg, profile), cont, strict=True)])
+
+    def select(self, s: int, cont: FloatArray, need_nature: bool = True) -> StageSolution:
+        """The sticky rule at ``s``: keep the state's last profile if it still qualifies, else solve.
+
+        The last profile qualifies while it is a stage equilibrium within
+        ``sticky_tol`` and the stage game has moved by at most ``refresh_tol``
+        (relative, sup norm) since it was selected.
+        """
+        prev = self._profile[s]
+        if prev is not None:
+            scale = self.scale(s, cont)
+            moved = float(np.max(np.abs(cont - self._selected_at[:, s])))
+            if moved <= self.refresh_tol * scale and self.gap(s, cont, prev) <= (
+                self.sticky_tol * scale
+            ):
+                return self.evaluate(s, cont, prev, need_nature)
+        sol = self.solve(s, cont, need_nature)
+        self._profile[s] = sol.profile
+        self._selected_at[:, s] = cont
+        return sol
+
+    def solve(self, s: int, cont: FloatArray, need_nature: bool = True) -> StageSolution:
+        """Solve the stage game at ``s`` afresh and pick a profile by ``selection``."""
+        if not self.robust:
+            payoff = self.rewards[:, s] + cont
+            if self.selection == "welfare":
+                pure = _welfare_shortcut(payoff, self.tie_tol)
+                if pure is not None:
+                    sol = self.evaluate(s, cont, pure, need_nature)
+                    return StageSolution(pure, sol.values, sol.nature, False)
+            res = solve_nash(
+                MatrixGame(list(payoff)), selection=self.selection, tie_tol=self.tie_tol
+            )
+            return StageSolution(res.strategies, res.values, self.rewards[:, s].copy(), False)
+        rg = self.robust_game(s, cont)
+        rres = solve_robust_nash(
+            rg, selection=self.selection, tie_tol=self.tie_tol, with_nature=False
+        )
+        if not rres.converged:
+            raise RuntimeError(
+                f"robust stage game at state {self.game.state_names[s]} unsolved "
+                f"(robust gap {rres.gap:.3g} above tolerance)"
+            )
+        nature = self._nature(rg, rres.strategies, cont, need_nature)
+        return StageSolution(rres.strategies, rres.values, nature, False)
