@@ -38,6 +38,7 @@ class NatureNet(nn.Module):
         self.head = MLP(width, hidden, weight_set.param_dim)
 
     def raw(self, inputs: Sequence[ObsTensor]) -> torch.Tensor:
+        """The unconstrained ``(B, param_dim)`` output; ``forward`` maps it into the set."""
         feats = [enc(x) for enc, x in zip(self.encoders, inputs, strict=True)]
         return self.head(torch.cat(feats, dim=-1))
 

@@ -63,6 +63,7 @@ def weighted_sum(weights: torch.Tensor, terms: torch.Tensor) -> torch.Tensor:
 
 
 def check_term_names(term_names: Sequence[str]) -> tuple[str, ...]:
+    """The term names as a tuple of strings; empty or repeated names raise one line."""
     names = tuple(str(n) for n in term_names)
     if not names:
         raise ConfigError("term_names is empty: name the reward terms the weights apply to")
@@ -84,6 +85,7 @@ class WeightSet(ABC):
 
     @property
     def dim(self) -> int:
+        """Number of reward terms (the length of a weighting)."""
         return len(self.term_names)
 
     @property
@@ -159,16 +161,20 @@ class HullWeightSet(WeightSet):
 
     @property
     def param_dim(self) -> int:
+        """K, one softmax logit per vertex."""
         return int(self.vertices.shape[0])
 
     @property
     def is_singleton(self) -> bool:
+        """True when every vertex is the same weighting."""
         return bool(np.all(self.vertices == self.vertices[0]))
 
     def weights_from_raw(self, raw: torch.Tensor) -> torch.Tensor:
+        """``softmax(z) @ vertices``: a convex combination, so always inside the hull."""
         return torch.softmax(raw.double(), dim=-1) @ self.vertices_t
 
     def worst_case(self, terms: ArrayLikeF) -> tuple[FloatArray, FloatArray]:
+        """A linear objective is smallest at a vertex: the least of the K vertex values."""
         t = self._terms(terms)
         values = t @ self.vertices.T  # (..., K)
         k = np.argmin(values, axis=-1)
@@ -176,6 +182,7 @@ class HullWeightSet(WeightSet):
 
     def contains(self, w: ArrayLikeF, atol: float = 1e-9) -> bool:
         # Feasibility LP: lambda >= 0, sum lambda = 1, vertices^T lambda = w (within atol).
+        """Whether ``w`` is a convex combination of the vertices (feasibility LP, ``atol``)."""
         x = np.asarray(w, np.float64).reshape(self.dim)
         k = self.vertices.shape[0]
         a_ub = np.vstack([self.vertices.T, -self.vertices.T])
@@ -187,6 +194,7 @@ class HullWeightSet(WeightSet):
         return bool(res.status == 0)
 
     def points(self) -> dict[str, FloatArray]:
+        """The vertices, by name."""
         return {n: self.vertices[k].copy() for k, n in enumerate(self.vertex_names)}
 
 
@@ -208,21 +216,26 @@ class BoxWeightSet(WeightSet):
 
     @property
     def param_dim(self) -> int:
+        """One raw value per term."""
         return self.dim
 
     @property
     def is_singleton(self) -> bool:
+        """True when every radius is 0."""
         return bool(np.all(self.radii == 0))
 
     def weights_from_raw(self, raw: torch.Tensor) -> torch.Tensor:
+        """``nominal + radii * tanh(z)``: each term stays in its interval."""
         return self._nominal_t + self._radii_t * torch.tanh(raw.double())
 
     def worst_case(self, terms: ArrayLikeF) -> tuple[FloatArray, FloatArray]:
+        """Each term on its own: ``w_k = nominal_k - radius_k * sign(t_k)``."""
         t = self._terms(terms)
         w = self.nominal - self.radii * np.sign(t)
         return w, t @ self.nominal - np.abs(t) @ self.radii
 
     def contains(self, w: ArrayLikeF, atol: float = 1e-9) -> bool:
+        """Whether every term of ``w`` lies in its interval (within ``atol``)."""
         x = np.asarray(w, np.float64).reshape(self.dim)
         return bool(np.all(np.abs(x - self.nominal) <= self.radii + atol))
 
@@ -274,18 +287,22 @@ class BallWeightSet(WeightSet):
 
     @property
     def param_dim(self) -> int:
+        """One raw value per term."""
         return self.dim
 
     @property
     def is_singleton(self) -> bool:
+        """True when the radius is 0 or every term is pinned (scale 0)."""
         return self.radius == 0 or bool(np.all(self.scales == 0))
 
     def weights_from_raw(self, raw: torch.Tensor) -> torch.Tensor:
+        """``nominal + radius * scales * z / max(1, ||z||)``: z clipped to the unit ball."""
         z = raw.double()
         norm = torch.linalg.vector_norm(z, dim=-1, keepdim=True)
         return self._nominal_t + self._step_t * (z / torch.clamp(norm, min=1.0))
 
     def worst_case(self, terms: ArrayLikeF) -> tuple[FloatArray, FloatArray]:
+        """Step ``radius`` against the scaled terms: ``t . nominal - radius * ||scales * t||``."""
         t = self._terms(terms)
         st = t * self.scales
         norm = np.linalg.norm(st, axis=-1, keepdims=True)
@@ -294,6 +311,7 @@ class BallWeightSet(WeightSet):
         return w, t @ self.nominal - self.radius * norm[..., 0]
 
     def contains(self, w: ArrayLikeF, atol: float = 1e-9) -> bool:
+        """Whether pinned terms match nominal and the scaled offset is within the radius."""
         d = np.asarray(w, np.float64).reshape(self.dim) - self.nominal
         pinned = self.scales == 0
         if np.any(np.abs(d[pinned]) > atol):
@@ -302,6 +320,7 @@ class BallWeightSet(WeightSet):
         return bool(np.linalg.norm(u) <= self.radius * (1 + 1e-12) + atol)
 
     def points(self) -> dict[str, FloatArray]:
+        """None: a ball has no finite set of extreme points (evaluate its worst case instead)."""
         return {}
 
 
