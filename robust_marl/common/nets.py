@@ -205,7 +205,8 @@ class CentralCritic(nn.Module):
     ``input_spaces`` lists the observation-like parts of x, each with its own
     encoder: all agents' observations (MADDPG's choice a) or the env's
     ``state()`` vector (choice b). The joint action is concatenated after
-    encoding.
+    encoding. ``out_dim > 1`` makes a vector-valued critic ``(B, out_dim)``
+    (the robust learner's term critic); ``out_dim = 1`` gives ``(B,)``.
     """
 
     def __init__(
@@ -214,17 +215,20 @@ class CentralCritic(nn.Module):
         joint_action_dim: int,
         hidden: Sequence[int] = (64, 64),
         cnn: CNNSpec | None = None,
+        out_dim: int = 1,
     ) -> None:
         super().__init__()
         encoders = [build_encoder(s, cnn) for s in input_spaces]
         self.encoders = nn.ModuleList(encoders)
         width = sum(e.out_dim for e in encoders) + joint_action_dim
-        self.head = MLP(width, hidden, 1)
+        self.out_dim = int(out_dim)
+        self.head = MLP(width, hidden, self.out_dim)
 
     def forward(self, inputs: Sequence[ObsTensor], joint_action: torch.Tensor) -> torch.Tensor:
         """Q of the joint action, from every input's encoding: shape (N,)."""
         feats = [enc(x) for enc, x in zip(self.encoders, inputs, strict=True)]
-        return self.head(torch.cat([*feats, joint_action], dim=-1)).squeeze(-1)
+        out = self.head(torch.cat([*feats, joint_action], dim=-1))
+        return out.squeeze(-1) if self.out_dim == 1 else out
 
 
 def init_module(module: nn.Module, generator: torch.Generator, orthogonal: bool = False) -> None:

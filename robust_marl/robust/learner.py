@@ -20,15 +20,34 @@ tanh-scaled box, scaled projection onto the ball), so a *nature* network
 :class:`RobustMADDPG` is MADDPG with, per learner ``i``:
 
 * critic target ``y = pi^{0,i}(s) . t_i + gamma * Q'_i(s', a')`` (the buffer
-  stores the term vectors, not one scalar);
+  stores the term vectors, not one scalar; nature reads ``s``, the state the
+  reward was earned in, never ``s'``);
 * the actor ascends ``Q_i`` exactly as in MADDPG;
-* nature descends on the reward it picks, ``mean_batch pi^{0,i}(s) . t_i``,
-  with its own learning rate ``nature_lr`` and period ``nature_every``, so the
-  critic can run on the faster timescale (``critic_lr`` > ``actor_lr``,
-  ``nature_lr``).
+* nature descends on the reward it would pick *against the current actors*
+  (``nature_target="current"``, the default), with its own learning rate
+  ``nature_lr`` and period ``nature_every``, so the critic can run on the
+  faster timescale (``critic_lr`` > ``actor_lr``, ``nature_lr``).
 
-With every set shrunk to its nominal point it *is* MADDPG: the rewards are
-computed in float64 in the env's term order, as the env computes its own
+Why a term critic. In the robust Bellman equation nature at ``s`` solves
+``min_{w in W_i} E_{a ~ pi(s)} [w . t_i(s, a)] + gamma E V_i(s')``; the
+transitions do not depend on nature, so only the first part matters, and it
+is taken at the *current* joint policy. Descending on ``w(s) . t`` over the
+replay buffer's stored actions (the first version of this learner) answers
+another question: the worst weighting for whatever the actors did when the
+sample was collected, thousands of updates ago, while the actors take their
+own step at the same time. A *term critic* ``T_i(x, a) ~ E[t_i | s, a]``
+(a vector-valued centralised critic regressed on the stored term vectors,
+one step of supervised learning, no bootstrapping) lets nature evaluate its
+choice at the current actions: it minimises ``w_i(s) . T_i(x, mu(o))``. The
+alternative, nature on recent on-policy transitions only, would throw away
+most of the replay buffer and still lag the actors by the length of the
+window; the term critic uses every sample and is exact at its fixed point
+(``T`` is the conditional mean, so ``w . T`` is the expected reward for any
+``w``). ``nature_target="replay"`` keeps the old rule for comparison.
+
+Singleton sets have nothing to learn: their nature and term-critic steps are
+skipped (no term critic is built), and the learner *is* MADDPG: the rewards
+are computed in float64 in the env's term order, as the env computes its own
 weighted sum, so they equal the stored scalar rewards bit for bit, and the
 nature networks draw from their own torch generator.
 """
@@ -42,13 +61,14 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from gymnasium import spaces
 from torch import nn
 
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.buffers import ExtraSpecs, MultiAgentBatch
 from robust_marl.common.checkpoint import load_checkpoint
-from robust_marl.common.nets import ObsTensor, init_module
+from robust_marl.common.nets import CentralCritic, ObsTensor, init_module
 from robust_marl.errors import ConfigError
 from robust_marl.robust.nature import NATURE_OUT_SCALE, NatureNet
 from robust_marl.robust.weight_sets import (
@@ -77,7 +97,11 @@ class RobustMADDPGConfig(MADDPGConfig):
     per-agent overrides. ``terms_key`` is where each agent's info holds its
     term table. Timescales: the critic should be fastest (``critic_lr``),
     actors (``actor_lr``) and natures (``nature_lr``, one step every
-    ``nature_every`` updates) slower.
+    ``nature_every`` updates) slower. ``nature_target`` is what nature descends
+    on: ``"current"`` (the term critic at the current actors' actions, module
+    docstring) or ``"replay"`` (the stored terms of the replayed actions); the
+    term critic has its own ``term_critic_lr`` (0: the critic's rate) and
+    ``term_critic_hidden``.
     """
 
     term_names: tuple[str, ...] = ()
@@ -89,11 +113,21 @@ class RobustMADDPGConfig(MADDPGConfig):
     nature_every: int = 1
     nature_optimizer: str = "adam"  # "adam", or "sgd": steps shrink with the gradient at the saddle
     terms_key: str = "reward_terms"
+    nature_target: str = "current"
+    term_critic_lr: float = 0.0
+    term_critic_hidden: tuple[int, ...] = (64, 64)
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.term_names = check_term_names(self.term_names)
         self.nature_hidden = tuple(self.nature_hidden)
+        self.term_critic_hidden = tuple(self.term_critic_hidden)
+        if self.nature_target not in ("current", "replay"):
+            raise ConfigError(
+                f"nature_target must be 'current' or 'replay', got {self.nature_target!r}"
+            )
+        if self.term_critic_lr < 0:
+            raise ConfigError(f"term_critic_lr must be >= 0, got {self.term_critic_lr}")
         self.nominal_weights = {str(k): float(v) for k, v in self.nominal_weights.items()}
         if not self.nature_lr > 0:
             raise ConfigError(f"RobustMADDPGConfig.nature_lr must be > 0, got {self.nature_lr}")
@@ -178,6 +212,21 @@ class RobustMADDPG(MADDPG):
                 if cfg.nature_optimizer == "adam"
                 else torch.optim.SGD(net.parameters(), lr=cfg.nature_lr, foreach=True)
             )
+        # Term critics T_i(x, a) ~ E[t_i | s, a], for the sets with something to learn.
+        self.term_critics: dict[str, CentralCritic] = {}
+        self.term_opts: dict[str, torch.optim.Optimizer] = {}
+        if cfg.nature_target == "current":
+            joint_dim = sum(self.action_dims.values())
+            lr = cfg.term_critic_lr or cfg.critic_lr
+            for a in self.learning:
+                if self.weight_sets[a].is_singleton:
+                    continue
+                tc = CentralCritic(
+                    inputs, joint_dim, cfg.term_critic_hidden, cfg.cnn, len(self.term_names)
+                )
+                init_module(tc, self.nature_gen)
+                self.term_critics[a] = tc
+                self.term_opts[a] = torch.optim.Adam(tc.parameters(), lr=lr, foreach=True)
 
     # ------------------------------------------------------------ buffer hooks
     def extra_specs(self) -> ExtraSpecs:
@@ -213,9 +262,26 @@ class RobustMADDPG(MADDPG):
             w = self.nature_weights(batch, agent)
             return weighted_sum(w, batch.extras["terms"][agent]).float()
 
+    def current_terms(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
+        """``T_i(x, mu(o))``: the term critic's expected terms at the current actors'
+        joint action, float64, no gradient."""
+        with torch.no_grad():
+            acts = {a: self.actors[a](batch.obs[a]) for a in self.agents}
+            x = self.critic_inputs(batch, nxt=False)
+            return self.term_critics[agent](x, self.joint_action(acts)).double()
+
+    def term_critic_loss(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
+        """Mean squared error of ``T_i(x, a)`` against the stored term vectors."""
+        x = self.critic_inputs(batch, nxt=False)
+        pred = self.term_critics[agent](x, self.joint_action(batch.actions))
+        return F.mse_loss(pred, batch.extras["terms"][agent].float())
+
     def nature_loss(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
-        """Mean reward nature picks; nature descends on it."""
+        """Mean reward nature picks (at the current actions, or the replayed ones with
+        ``nature_target="replay"``); nature descends on it."""
         w = self.nature_weights(batch, agent)
+        if agent in self.term_critics:
+            return weighted_sum(w, self.current_terms(batch, agent)).mean()
         return weighted_sum(w, batch.extras["terms"][agent]).mean()
 
     def update_agent(
@@ -224,8 +290,15 @@ class RobustMADDPG(MADDPG):
         agent: str,
         next_actions: Mapping[str, torch.Tensor] | None = None,
     ) -> dict[str, float]:
-        """MADDPG's critic and actor steps, then (every ``nature_every`` updates) nature's."""
+        """MADDPG's critic and actor steps, then the term critic's and (every
+        ``nature_every`` updates) nature's; a singleton set skips both."""
         metrics = super().update_agent(batch, agent, next_actions)
+        if self.weight_sets[agent].is_singleton:
+            return metrics
+        if agent in self.term_critics:
+            t_loss = self.term_critic_loss(batch, agent)
+            self._step(self.term_opts[agent], t_loss, self._params[f"term_critic/{agent}"])
+            metrics[f"losses/term_critic/{agent}"] = float(t_loss.item())
         if self.updates % self.config.nature_every == 0:
             loss = self.nature_loss(batch, agent)
             self._step(self.nature_opts[agent], loss, self._params[f"nature/{agent}"])
@@ -253,11 +326,13 @@ class RobustMADDPG(MADDPG):
     def _modules(self) -> dict[str, nn.Module]:
         mods = super()._modules()
         mods.update({f"nature/{a}": m for a, m in self.natures.items()})
+        mods.update({f"term_critic/{a}": m for a, m in self.term_critics.items()})
         return mods
 
     def _optimizers(self) -> dict[str, torch.optim.Optimizer]:
         opts = super()._optimizers()
         opts.update({f"nature/{a}": o for a, o in self.nature_opts.items()})
+        opts.update({f"term_critic/{a}": o for a, o in self.term_opts.items()})
         return opts
 
     @classmethod

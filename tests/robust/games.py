@@ -131,3 +131,127 @@ def robust_nature(game: TwoWeightingGame) -> float:
 def _solve(offsets: np.ndarray, kappa: float) -> np.ndarray:
     # a_0 - kappa a_1 = o_0, a_1 - kappa a_0 = o_1.
     return np.linalg.solve(np.array([[1.0, -kappa], [-kappa, 1.0]]), offsets)
+
+
+class AlternatingGame(ParallelEnv):
+    """A two-state game that bootstraps: the state alternates 0, 1, 0, ... whatever
+    the agents do, and episodes are *truncated* (never terminated) after ``horizon``
+    steps, so a critic must learn ``gamma Q'`` for a stationary answer.
+
+    In state ``s`` agent ``i``'s terms are the stage game of :class:`TwoWeightingGame`
+    with the state's own centres, curvatures ``alphas[s]`` and a constant ``bonus[s]``
+    added to both terms, ``t_ik = bonus_s - alpha_sk (a_i - c_sik - kappa a_j)^2``.
+    Agents observe ``(+1,)`` in state 0 and ``(-1,)`` in state 1; ``state()`` is
+    ``(x, -x)``. Because transitions ignore the actions, the robust Markov game
+    splits into its stage games: in state ``s`` the robust equilibrium and nature's
+    saddle weight are the stage game's (closed forms of the module docstring), the
+    stage value is ``v_s = bonus_s - alpha_s1 alpha_s2 d^2 / (sqrt(alpha_s1) +
+    sqrt(alpha_s2))^2`` with ``d = c_si2 - c_si1``, and the robust values solve
+    ``V(0) = v_0 + gamma V(1)``, ``V(1) = v_1 + gamma V(0)``. The curvatures are
+    swapped between the states, so nature's saddle weights differ (2/3 and 1/3): a
+    nature that read ``s'`` instead of ``s`` would pick the other state's weight.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"name": "alternating_game_v0", "render_modes": []}
+
+    def __init__(
+        self,
+        centers: tuple = (((0.6, -0.4), (-0.5, 0.3)), ((-0.4, 0.5), (0.4, -0.3))),
+        alphas: tuple = ((1.0, 4.0), (4.0, 1.0)),
+        bonus: tuple[float, float] = (0.5, -0.5),
+        kappa: float = 0.3,
+        nominal: tuple[float, float] = (0.9, 0.1),
+        horizon: int = 6,
+    ) -> None:
+        self.centers = np.asarray(centers, dtype=np.float64)  # (state, agent, term)
+        self.alphas = np.asarray(alphas, dtype=np.float64)  # (state, term)
+        self.bonus = np.asarray(bonus, dtype=np.float64)
+        self.kappa = float(kappa)
+        self.nominal = tuple(float(w) for w in nominal)
+        self.horizon = int(horizon)
+        self.np_random = np.random.default_rng()
+        self._s = 0
+        self._t = 0
+        self.possible_agents = ["agent_0", "agent_1"]
+        self.agents: list[str] = []
+        self._obs_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self._act_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.state_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        return self._obs_space
+
+    def action_space(self, agent: str) -> spaces.Space:
+        return self._act_space
+
+    def state_sign(self, s: int) -> float:
+        return 1.0 if s == 0 else -1.0
+
+    def state(self) -> np.ndarray:
+        x = self.state_sign(self._s)
+        return np.array([x, -x], np.float32)
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {a: np.array([self.state_sign(self._s)], np.float32) for a in self.possible_agents}
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+        self._s = int(self.np_random.integers(2))
+        self._t = 0
+        self.agents = list(self.possible_agents)
+        return self._obs(), {a: {} for a in self.agents}
+
+    def terms(self, a: np.ndarray, s: int) -> np.ndarray:
+        """Term vectors ``(2 agents, 2 terms)`` in state ``s`` for the joint action ``a``."""
+        own = a[:, None]
+        other = a[::-1, None]
+        gap = own - self.centers[s] - self.kappa * other
+        return self.bonus[s] - self.alphas[s] * gap**2
+
+    def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
+        a = np.array([float(np.asarray(actions[ag]).reshape(-1)[0]) for ag in self.possible_agents])
+        t = self.terms(np.clip(a, -1.0, 1.0), self._s)
+        self._s = 1 - self._s
+        self._t += 1
+        agents = list(self.agents)
+        done = self._t >= self.horizon
+        if done:
+            self.agents = []
+        infos: dict[str, dict[str, Any]] = {}
+        rewards: dict[str, float] = {}
+        for i, ag in enumerate(agents):
+            table = {k: float(t[i, j]) for j, k in enumerate(TERM_NAMES)}
+            infos[ag] = {"reward_terms": table}
+            rewards[ag] = sum(w * table[k] for w, k in zip(self.nominal, TERM_NAMES, strict=True))
+        return (
+            self._obs(),
+            rewards,
+            dict.fromkeys(agents, False),
+            dict.fromkeys(agents, done),
+            infos,
+        )
+
+    def robust_equilibrium(self, s: int) -> np.ndarray:
+        """The stage game's max-min joint action in state ``s``."""
+        r = np.sqrt(self.alphas[s])
+        return _solve(self.centers[s] @ r / r.sum(), self.kappa)
+
+    def robust_nature(self, s: int) -> float:
+        """Nature's saddle-point weight on the first term in state ``s``."""
+        r = np.sqrt(self.alphas[s])
+        return float(r[1] / r.sum())
+
+    def stage_values(self, s: int) -> np.ndarray:
+        """Each agent's robust stage value in state ``s`` (closed form)."""
+        a1, a2 = self.alphas[s]
+        d = self.centers[s, :, 1] - self.centers[s, :, 0]
+        return self.bonus[s] - a1 * a2 * d**2 / (np.sqrt(a1) + np.sqrt(a2)) ** 2
+
+    def robust_values(self, gamma: float) -> np.ndarray:
+        """``V[s, agent]``: the robust values of the infinite-horizon game."""
+        v0, v1 = self.stage_values(0), self.stage_values(1)
+        den = 1.0 - gamma**2
+        return np.stack([(v0 + gamma * v1) / den, (v1 + gamma * v0) / den])

@@ -16,6 +16,7 @@ from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
 
 from .games import (
     TERM_NAMES,
+    AlternatingGame,
     TwoWeightingGame,
     nominal_equilibrium,
     robust_equilibrium,
@@ -78,6 +79,45 @@ def test_robust_learner_finds_the_max_min_solution() -> None:
     worst = np.min(env.terms(got), axis=1)
     best = np.min(env.terms(robust), axis=1)
     assert np.all(worst > best - 0.05) and np.all(worst > np.min(env.terms(nominal), axis=1))
+
+
+# The bootstrapping game: gamma = 0.5 and truncated episodes, so Q = r + gamma Q'.
+BOOT_GAMMA = 0.5
+BOOT_STEPS = 1_400
+TOL_VALUE = 0.06  # on Q_i(s, mu(s)) against the robust value V_i(s) (|V| up to 1.1)
+
+
+def test_robust_learner_bootstraps_to_the_robust_values() -> None:
+    """Critics, actors and natures of a multi-step game (gamma > 0) against closed forms.
+
+    Without the ``gamma V(s')`` term every value would be off by 0.09 to 0.56; a nature
+    reading ``s'`` would pick the other state's saddle weight (1/3 vs 2/3).
+    """
+    env = AlternatingGame()
+    values = env.robust_values(BOOT_GAMMA)
+    stage = np.stack([env.stage_values(0), env.stage_values(1)])
+    assert np.min(np.abs(values - stage)) > TOL_VALUE  # a critic with gamma = 0 would fail
+    cfg = robust_cfg(gamma=BOOT_GAMMA, buffer_size=2_000, term_critic_hidden=(32, 32), seed=0)
+    learner = RobustMADDPG.from_env(env, cfg)
+    train(learner, env, BOOT_STEPS)
+    for s in (0, 1):
+        x = env.state_sign(s)
+        obs = {a: np.array([x], np.float32) for a in env.possible_agents}
+        act = learner.act(obs)
+        a = np.array([float(act[g][0]) for g in env.possible_agents])
+        assert np.all(np.abs(a - env.robust_equilibrium(s)) < TOL_ACTION), (s, a)
+        state = torch.tensor([[x, -x]], dtype=torch.float32)
+        joint = torch.tensor(a[None], dtype=torch.float32)
+        with torch.no_grad():
+            q = np.array([float(learner.critics[g]([state], joint)) for g in env.possible_agents])
+        assert np.all(np.abs(q - values[s]) < TOL_VALUE), (s, q, values[s])
+        nat = [
+            learner.nature_point(g, [np.array([x, -x], np.float32)])[0] for g in env.possible_agents
+        ]
+        assert np.all(np.abs(np.array(nat) - env.robust_nature(s)) < TOL_NATURE), (s, nat)
+        # The actors' worst-case stage reward is the max-min stage value.
+        worst = np.min(env.terms(a, s), axis=1)
+        assert np.all(np.abs(worst - env.stage_values(s)) < TOL_VALUE), (s, worst)
 
 
 def test_maddpg_finds_the_nominal_optimum_on_the_same_game() -> None:
