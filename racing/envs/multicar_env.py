@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
 from racing.envs.observations import FrameStacker, ObservationKind, observation_space_for
+from racing.envs.opponent_features import PER_CAR, state_observation
 from racing.envs.spec import MultiCarSpec, build_race
 from racing.errors import RacingError
 from racing.race.core import RaceCore
@@ -99,7 +100,10 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
         self.agents: list[str] = []
         self.observation_kind: ObservationKind = opts.observation
         self._obs_space = observation_space_for(
-            opts.observation, opts.camera_config(), opts.frame_stack
+            opts.observation,
+            opts.camera_config(),
+            opts.frame_stack,
+            PER_CAR * opts.opponent_features,
         )
         reward = opts.reward
         if isinstance(reward, list):
@@ -158,7 +162,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
             frame = core.camera_image(i)
             out["camera"] = self._stack.reset(i, frame) if fresh else self._stack.push(i, frame)
         if self.observation_kind in ("state", "both"):
-            out["state"] = core.features(i)
+            out["state"] = state_observation(core, i, self.spec_options.opponent_features)
         return out if self.observation_kind == "both" else out[self.observation_kind]
 
     def _info(self, i: int) -> dict[str, Any]:

@@ -41,13 +41,16 @@ class FrameStacker:
 
 
 def observation_space_for(
-    kind: ObservationKind, camera: CameraConfig, stack: int
+    kind: ObservationKind, camera: CameraConfig, stack: int, extra_state: int = 0
 ) -> spaces.Space[Any]:
-    """The gymnasium space of one car's observation of ``kind`` ("camera", "state" or "both")."""
+    """The gymnasium space of one car's observation of ``kind`` ("camera", "state" or "both");
+    ``extra_state`` more features follow the car's own in "state" (opponent features)."""
     cam = spaces.Box(
         0, 255, shape=(camera.height, camera.width, camera.channels * stack), dtype=np.uint8
     )
-    state = spaces.Box(-FEATURE_BOUND, FEATURE_BOUND, shape=(CAR_FEATURE_DIM,), dtype=np.float32)
+    state = spaces.Box(
+        -FEATURE_BOUND, FEATURE_BOUND, shape=(CAR_FEATURE_DIM + extra_state,), dtype=np.float32
+    )
     if kind == "camera":
         return cam
     if kind == "state":

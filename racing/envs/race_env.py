@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS
 from racing.envs.observations import FrameStacker, ObservationKind, observation_space_for
+from racing.envs.opponent_features import PER_CAR, state_observation
 from racing.envs.spec import RaceSpec, build_race
 from racing.errors import RacingError
 from racing.race.core import RaceCore
@@ -117,7 +118,10 @@ class RaceEnv(gym.Env[Any, Any]):
         opts = self.spec_options
         self.observation_kind: ObservationKind = opts.observation
         self.observation_space = observation_space_for(
-            opts.observation, opts.camera_config(), opts.frame_stack
+            opts.observation,
+            opts.camera_config(),
+            opts.frame_stack,
+            PER_CAR * opts.opponent_features,
         )
         self.reward_spec = make_reward_spec(opts.reward)
         race = build_race(opts, [self.reward_spec])
@@ -141,7 +145,7 @@ class RaceEnv(gym.Env[Any, Any]):
             frame = core.camera_image(0)
             obs["camera"] = self._stack.reset(0, frame) if fresh else self._stack.push(0, frame)
         if self.observation_kind in ("state", "both"):
-            obs["state"] = core.features(0)
+            obs["state"] = state_observation(core, 0, self.spec_options.opponent_features)
         if self.observation_kind == "both":
             return obs
         return obs[self.observation_kind]

@@ -50,6 +50,8 @@ class RaceSpec:
     dict of :class:`~racing.sim.obstacles.ObstacleConfig` fields, or one).
     ``bots``: cars the env drives itself (dicts of
     :class:`~racing.drivers.bots.LaneBotConfig` fields, or policy bots).
+    ``opponent_features``: the k nearest other cars appended to the state
+    observation (:mod:`racing.envs.opponent_features`; 0: none).
     """
 
     track: str | Path | Track = "reinvent2018"
@@ -66,6 +68,7 @@ class RaceSpec:
     physics_substeps: int = 4
     obstacles: ObstacleConfig | dict[str, Any] | int | None = None
     bots: Sequence[Any] | None = None
+    opponent_features: int = 0
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> Self:
@@ -157,6 +160,8 @@ def build_race(spec: RaceSpec, rewards: Sequence[RewardSpec]) -> BuiltRace:
     Bots get neutral reward specs (their rewards are computed, never used). A
     camera is rendered when the learners observe it or a policy bot reads one.
     """
+    if spec.opponent_features < 0:
+        raise RacingError(f"opponent_features must be >= 0, got {spec.opponent_features}")
     if spec.num_learners < 1:
         raise RacingError(f"num_cars must be >= 1, got {spec.num_learners}")
     if len(rewards) != spec.num_learners:

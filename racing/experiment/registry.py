@@ -21,6 +21,7 @@ from typing import Any
 from racing.errors import RacingError
 from racing.rewards.terms import TERM_NAMES, make_reward_spec
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.algos.mappo import MAPPO, MAPPOConfig
 from robust_marl.algos.ppo import PPO, PPOConfig
 from robust_marl.common.checkpoint import config_to_dict, load_checkpoint, load_module_state
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
@@ -107,9 +108,11 @@ MADDPG_FAMILY = ("MADDPG", "RobustMADDPG")
 
 def _warm_start_modules(learner: Any, path: PathLike) -> list[str]:
     """Load every actor / critic (and target, nature) of the checkpoint that the learner
-    has too; MADDPG and robust MADDPG checkpoints warm-start each other."""
+    has too; MADDPG and robust MADDPG checkpoints warm-start each other, MAPPO only
+    MAPPO."""
     data = load_checkpoint(path)
-    if data.get("kind") not in MADDPG_FAMILY:
+    family = MADDPG_FAMILY if learner.kind in MADDPG_FAMILY else (learner.kind,)
+    if data.get("kind") not in family:
         raise RacingError(
             f"{path}: a {data.get('kind')} checkpoint cannot warm-start {learner.kind}"
         )
@@ -156,6 +159,16 @@ LEARNERS: dict[str, LearnerEntry] = {
         restore=_restore_parallel(MADDPG, MADDPGConfig),
         warm_start=_warm_start_modules,
         description="MADDPG (centralised critics) on the PettingZoo env: stages 2 and 3",
+    ),
+    "mappo": LearnerEntry(
+        "mappo",
+        MAPPOConfig,
+        multi_agent=True,
+        kind=MAPPO.kind,
+        build=lambda env, cfg, _n: MAPPO.from_env(env, cfg),
+        restore=_restore_parallel(MAPPO, MAPPOConfig),
+        warm_start=_warm_start_modules,
+        description="MAPPO: PPO with decentralised actors and a value net on env.state()",
     ),
     "robust_maddpg": LearnerEntry(
         "robust_maddpg",

@@ -45,12 +45,26 @@ TINY_MADDPG = [
     "eval.max_steps=30",
     "env.max_steps=60",
 ]
+TINY_MAPPO = [
+    "learner.num_steps=64",
+    "learner.update_epochs=2",
+    "train.total_steps=128",
+    "train.log_every=64",
+    "train.eval_every=64",
+    "train.checkpoint_every=64",
+    "train.eval_episodes=1",
+    "eval.episodes=1",
+    "eval.max_steps=30",
+    "env.max_steps=60",
+]
 PRESETS = {
     "demo": TINY_PPO,
     "stage1_object_avoidance": TINY_PPO,
     "stage2_fixed_opponent": TINY_MADDPG,
     "stage3_multicar_maddpg": TINY_MADDPG,
     "stage3_multicar_robust": TINY_MADDPG,
+    "stage3_camera": TINY_MADDPG,
+    "stage3_camera_mappo": TINY_MAPPO,
 }
 
 
@@ -101,6 +115,8 @@ def test_train_runs_end_to_end_for_every_preset(preset: str, tmp_path: Path) -> 
     evals = [float(r["eval/completion_pct"]) for r in rows if r["eval/completion_pct"]]
     if preset in ("demo", "stage1_object_avoidance"):  # one car: the best is the highest
         assert status["best_eval"]["completion_pct"] == pytest.approx(max(evals))
+        assert main(["eval", str(out), "--best", "--episodes", "1"]) == 0
+    if preset == "stage3_camera_mappo":  # a MAPPO run evaluates from its directory
         assert main(["eval", str(out), "--best", "--episodes", "1"]) == 0
     if preset == "stage3_multicar_robust":
         # Robust runs also report returns under the set: nominal equals the env's return.

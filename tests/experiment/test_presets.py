@@ -21,6 +21,9 @@ SHIPPED = [
     "stage2_fixed_opponent",
     "stage3_multicar_maddpg",
     "stage3_multicar_robust",
+    "stage3_camera",
+    "stage3_camera_mappo",
+    "stage3_robust_camera",
 ]
 
 
@@ -32,7 +35,7 @@ def test_the_shipped_presets_are_there() -> None:
 def test_each_preset_loads_and_round_trips_through_toml(name: str, tmp_path: Path) -> None:
     config = load_preset(name)
     assert config["name"] == name
-    assert config["learner"]["name"] in ("ppo", "maddpg", "robust_maddpg")
+    assert config["learner"]["name"] in ("ppo", "maddpg", "robust_maddpg", "mappo")
     assert config["train"]["total_steps"] > 0
     path = tmp_path / "resolved.toml"
     path.write_text(dump_toml(config))

@@ -1,0 +1,537 @@
+"""MAPPO (Yu et al. 2022): PPO with decentralised actors and a centralised value function.
+
+Each agent acts from its *own* observation (a camera frame on a car) with a
+Gaussian policy; one value network reads the env's ``state()`` (the simulator's
+god camera) and outputs one value per agent, so the advantage of every agent is
+estimated from everything, while the policy that goes on the car needs only its
+camera: "centralised critic in the simulator, decentralised actor on the car".
+
+With ``share_actor=True`` (the MAPPO paper's parameter sharing, default) all
+agents use one actor; their observations then go through it in one batched
+forward pass per step (see :meth:`MAPPO.act_unit`). Sharing needs identical
+observation and action spaces; ``share_actor=False`` gives each agent its own.
+
+It runs on any PettingZoo ``ParallelEnv`` with ``state()`` and ``state_space``
+(a 1-d ``Box``), where agents may leave the episode at different steps (a car
+that crashes or finishes): a departed agent's steps are masked out of the loss
+until the env is reset, which happens when every agent is done.
+
+Truncation (the step budget) bootstraps from the agent's last value estimate:
+after the step the env has parked the cars, so ``state()`` no longer describes
+the pose they were truncated in.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from torch import nn
+
+from robust_marl.algos.maddpg import space_signature
+from robust_marl.common.checkpoint import (
+    check_match,
+    config_from_dict,
+    config_to_dict,
+    load_checkpoint,
+    load_module_state,
+    rng_state,
+    save_checkpoint,
+    set_rng_state,
+)
+from robust_marl.common.nets import (
+    MLP,
+    ActionScaler,
+    CNNSpec,
+    ObsTensor,
+    build_encoder,
+    init_module,
+    obs_to_tensor,
+)
+from robust_marl.common.training import StepReport
+from robust_marl.errors import ConfigError
+
+
+@dataclass
+class MAPPOConfig:
+    """Hyper-parameters; a rollout is ``num_steps`` joint env steps."""
+
+    num_steps: int = 512
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    clip_coef: float = 0.2
+    ent_coef: float = 0.0
+    vf_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    update_epochs: int = 10
+    num_minibatches: int = 4
+    actor_lr: float = 3e-4
+    critic_lr: float = 1e-3
+    norm_adv: bool = True
+    clip_vloss: bool = True
+    actor_hidden: tuple[int, ...] = (64, 64)
+    critic_hidden: tuple[int, ...] = (256, 256)
+    cnn: CNNSpec = field(default_factory=CNNSpec)
+    share_actor: bool = True
+    init_log_std: float = -0.5
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("num_steps", "update_epochs", "num_minibatches"):
+            if getattr(self, name) < 1:
+                raise ConfigError(f"MAPPOConfig.{name} must be >= 1, got {getattr(self, name)}")
+        if not 0.0 <= self.gae_lambda <= 1.0 or not 0.0 <= self.gamma <= 1.0:
+            raise ConfigError("MAPPOConfig.gamma and gae_lambda must be in [0, 1]")
+        self.actor_hidden = tuple(self.actor_hidden)
+        self.critic_hidden = tuple(self.critic_hidden)
+        self.cnn = CNNSpec.coerce(self.cnn)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> MAPPOConfig:
+        """Inverse of :func:`robust_marl.common.checkpoint.config_to_dict`."""
+        return config_from_dict(cls, d)
+
+
+class GaussianActor(nn.Module):
+    """Encoder -> MLP -> mean action (unbounded), with a free log std per action."""
+
+    def __init__(self, obs_space: spaces.Space, action_dim: int, cfg: MAPPOConfig) -> None:
+        super().__init__()
+        self.encoder = build_encoder(obs_space, cfg.cnn)
+        self.head = MLP(self.encoder.out_dim, cfg.actor_hidden, action_dim)
+        self.log_std = nn.Parameter(torch.full((action_dim,), float(cfg.init_log_std)))
+
+    def forward(self, obs: ObsTensor) -> torch.Tensor:
+        return self.head(self.encoder(obs))
+
+    def dist(self, obs: ObsTensor) -> torch.distributions.Normal:
+        mean = self(obs)
+        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+
+
+def _cat_obs(items: Sequence[ObsTensor]) -> ObsTensor:
+    first = items[0]
+    if isinstance(first, dict):
+        return {k: torch.cat([it[k] for it in items if isinstance(it, dict)]) for k in first}
+    return torch.cat([it for it in items if isinstance(it, torch.Tensor)])
+
+
+def _index(obs: ObsTensor, idx: torch.Tensor) -> ObsTensor:
+    if isinstance(obs, dict):
+        return {k: v[idx] for k, v in obs.items()}
+    return obs[idx]
+
+
+class MAPPO:
+    """Decentralised Gaussian actors, one centralised value net on ``state()``.
+
+    Args:
+        agents: agent ids in a fixed order (the value head's order).
+        obs_spaces: each agent's observation space.
+        action_spaces: each agent's 1-d continuous ``Box``.
+        state_space: the env's ``state()`` space (1-d ``Box``).
+        config: hyper-parameters.
+    """
+
+    kind = "MAPPO"
+
+    def __init__(
+        self,
+        agents: Sequence[str],
+        obs_spaces: Mapping[str, spaces.Space],
+        action_spaces: Mapping[str, spaces.Space],
+        state_space: spaces.Space,
+        config: MAPPOConfig | None = None,
+    ) -> None:
+        self.config = cfg = config or MAPPOConfig()
+        self.agents = list(agents)
+        if not (isinstance(state_space, spaces.Box) and len(state_space.shape) == 1):
+            raise ConfigError("MAPPO needs a 1-d Box state_space (env.state())")
+        self.obs_spaces = {a: obs_spaces[a] for a in self.agents}
+        self.action_spaces = {a: action_spaces[a] for a in self.agents}
+        self.state_space = state_space
+        self.scalers = {a: ActionScaler(action_spaces[a]) for a in self.agents}
+        if cfg.share_actor:
+            sigs = {
+                repr((space_signature(self.obs_spaces[a]), space_signature(self.action_spaces[a])))
+                for a in self.agents
+            }
+            if len(sigs) > 1:
+                raise ConfigError(
+                    "share_actor=True needs every agent to have the same observation and "
+                    "action spaces; set share_actor=false"
+                )
+        self.rng = np.random.default_rng(cfg.seed)
+        self.torch_gen = torch.Generator().manual_seed(cfg.seed)
+        self._setup_model()
+        self.global_step = 0
+        self.updates = 0
+        self._obs: dict[str, Any] | None = None
+        self._env: Any = None
+        self._ep_return = dict.fromkeys(self.agents, 0.0)
+        self._ep_len = 0
+
+    def _setup_model(self) -> None:
+        """Actors (one shared, or one per agent), the value net and their optimisers."""
+        cfg = self.config
+        first = self.agents[0]
+        if cfg.share_actor:
+            shared = GaussianActor(self.obs_spaces[first], self.scalers[first].dim, cfg)
+            self.actor_nets = nn.ModuleDict({"shared": shared})
+        else:
+            self.actor_nets = nn.ModuleDict(
+                {
+                    a: GaussianActor(self.obs_spaces[a], self.scalers[a].dim, cfg)
+                    for a in self.agents
+                }
+            )
+        init_module(self.actor_nets, self.torch_gen, orthogonal=True)
+        with torch.no_grad():  # small last layers: near-zero mean actions at the start
+            for net in self._actor_list():
+                last = net.head.net[-1]
+                assert isinstance(last, nn.Linear)
+                last.weight.mul_(0.01)
+        width = int(np.prod(self.state_space.shape))
+        self.critic = MLP(width, cfg.critic_hidden, len(self.agents))
+        init_module(self.critic, self.torch_gen, orthogonal=True)
+        self.actor_opt = torch.optim.Adam(
+            self.actor_nets.parameters(), lr=cfg.actor_lr, eps=1e-5, foreach=True
+        )
+        self.critic_opt = torch.optim.Adam(
+            self.critic.parameters(), lr=cfg.critic_lr, eps=1e-5, foreach=True
+        )
+
+    @classmethod
+    def from_env(cls, env: Any, config: MAPPOConfig | None = None) -> MAPPO:
+        """Build for a PettingZoo ``ParallelEnv`` with ``state()`` and ``state_space``."""
+        state_space = getattr(env, "state_space", None)
+        if state_space is None:
+            raise ConfigError("MAPPO needs env.state_space and env.state() (a centralised value)")
+        agents = list(env.possible_agents)
+        return cls(
+            agents,
+            {a: env.observation_space(a) for a in agents},
+            {a: env.action_space(a) for a in agents},
+            state_space,
+            config,
+        )
+
+    def _actor_list(self) -> list[GaussianActor]:
+        return [net for net in self.actor_nets.values() if isinstance(net, GaussianActor)]
+
+    def actor_for(self, agent: str) -> GaussianActor:
+        net = self.actor_nets["shared"] if self.config.share_actor else self.actor_nets[agent]
+        assert isinstance(net, GaussianActor)
+        return net
+
+    # ------------------------------------------------------------ acting
+    def _obs_batch(self, agent: str, items: Sequence[Any]) -> ObsTensor:
+        space = self.obs_spaces[agent]
+        if isinstance(space, spaces.Dict):
+            return obs_to_tensor(space, {k: np.stack([o[k] for o in items]) for k in space.spaces})
+        return obs_to_tensor(space, np.stack([np.asarray(o) for o in items]))
+
+    def _groups(self, present: Sequence[str]) -> list[list[str]]:
+        """Agents that go through one forward pass together (all of them when shared)."""
+        return [list(present)] if self.config.share_actor else [[a] for a in present]
+
+    def act_unit(
+        self, obs: Mapping[str, Any], explore: bool = False
+    ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+        """Unbounded actions (mean, or sampled when ``explore``) and their log-probabilities.
+
+        With a shared actor, all present agents' observations are stacked and go
+        through the network in one batched forward pass.
+        """
+        present = [a for a in self.agents if a in obs]
+        raw: dict[str, np.ndarray] = {}
+        logp: dict[str, float] = {}
+        with torch.no_grad():
+            for group in self._groups(present):
+                net = self.actor_for(group[0])
+                batch = self._obs_batch(group[0], [obs[a] for a in group])
+                dist = net.dist(batch)
+                if explore:
+                    noise = torch.randn(dist.mean.shape, generator=self.torch_gen)
+                    sample = dist.mean + dist.stddev * noise
+                else:
+                    sample = dist.mean
+                lp = dist.log_prob(sample).sum(-1)
+                for k, a in enumerate(group):
+                    raw[a] = sample[k].numpy().astype(np.float32)
+                    logp[a] = float(lp[k])
+        return raw, logp
+
+    def act(self, obs: Mapping[str, Any], explore: bool = False) -> dict[str, np.ndarray]:
+        """Env-scaled actions for one joint observation (mean actions unless ``explore``)."""
+        raw, _ = self.act_unit(obs, explore)
+        return {a: self.scalers[a].to_env(np.clip(u, -1.0, 1.0)) for a, u in raw.items()}
+
+    def values(self, state: np.ndarray) -> np.ndarray:
+        """V_i(state) for every agent, in agent order."""
+        with torch.no_grad():
+            return self.critic(torch.as_tensor(state, dtype=torch.float32)[None])[0].numpy()
+
+    # ------------------------------------------------------------ env loop
+    def _reset(self, env: Any) -> None:
+        obs, _ = env.reset(seed=int(self.rng.integers(2**31 - 1)))
+        self._obs = dict(obs)
+        self._ep_return = dict.fromkeys(self.agents, 0.0)
+        self._ep_len = 0
+
+    def setup(self, env: Any) -> None:
+        """Start a fresh episode unless one is under way on this same env."""
+        if self._obs is None or env is not self._env:
+            self._reset(env)
+        self._env = env
+
+    def collect(self, env: Any) -> tuple[dict[str, Any], list[dict[str, float]]]:
+        """One rollout of ``num_steps`` joint steps, with per-agent GAE advantages."""
+        cfg = self.config
+        T, N = cfg.num_steps, len(self.agents)
+        obs_store: dict[str, list[Any]] = {a: [] for a in self.agents}
+        actions = {a: np.zeros((T, self.scalers[a].dim), np.float32) for a in self.agents}
+        logps = np.zeros((T, N), np.float32)
+        values = np.zeros((T, N), np.float32)
+        rewards = np.zeros((T, N), np.float32)
+        dones = np.ones((T, N), np.float32)
+        alive = np.zeros((T, N), np.float32)
+        states = np.zeros((T, *self.state_space.shape), np.float32)
+        episodes: list[dict[str, float]] = []
+        for t in range(T):
+            if self._obs is None:
+                self._reset(env)
+            assert self._obs is not None
+            present = [a for a in self.agents if a in self._obs and a in env.agents]
+            state = np.asarray(env.state(), np.float32)
+            states[t] = state
+            v = self.values(state)
+            raw, lp = self.act_unit({a: self._obs[a] for a in present}, explore=True)
+            step_actions = {a: self.scalers[a].to_env(np.clip(raw[a], -1, 1)) for a in present}
+            next_obs, rew, terms, truncs, _ = env.step(step_actions)
+            for i, a in enumerate(self.agents):
+                if a in present:
+                    obs_store[a].append(self._obs[a])
+                    actions[a][t] = raw[a]
+                    logps[t, i] = lp[a]
+                    values[t, i] = v[i]
+                    alive[t, i] = 1.0
+                    r = float(rew.get(a, 0.0))
+                    self._ep_return[a] += r
+                    term, trunc = bool(terms.get(a, False)), bool(truncs.get(a, False))
+                    if trunc and not term:  # the parked car's state says nothing: see docstring
+                        r += cfg.gamma * float(v[i])
+                    rewards[t, i] = r
+                    dones[t, i] = 1.0 if (term or trunc) else 0.0
+                else:
+                    obs_store[a].append(None)
+            self._ep_len += 1
+            self.global_step += 1
+            self._obs = {a: next_obs[a] for a in env.agents if a in next_obs}
+            if not env.agents:
+                ep = {f"return/{a}": r for a, r in self._ep_return.items()}
+                ep["return"] = float(np.mean(list(self._ep_return.values())))
+                ep["length"] = float(self._ep_len)
+                episodes.append(ep)
+                self._obs = None
+        # Bootstrap the unfinished episodes from the value of the state after the rollout.
+        last_v = np.zeros(N, np.float32)
+        if self._obs is not None:
+            last_v = self.values(np.asarray(env.state(), np.float32))
+        adv = np.zeros((T, N), np.float32)
+        running = np.zeros(N, np.float32)
+        for t in reversed(range(T)):
+            nxt = last_v if t == T - 1 else values[t + 1]
+            nonterminal = 1.0 - dones[t]
+            delta = rewards[t] + cfg.gamma * nxt * nonterminal - values[t]
+            running = (delta + cfg.gamma * cfg.gae_lambda * nonterminal * running) * alive[t]
+            adv[t] = running
+        data = {
+            "obs": obs_store,
+            "actions": actions,
+            "logp": logps,
+            "values": values,
+            "adv": adv,
+            "returns": adv + values,
+            "alive": alive,
+            "states": states,
+        }
+        return data, episodes
+
+    def _samples(self, data: Mapping[str, Any]) -> dict[str, Any]:
+        """The rollout as flat tensors over alive (step, agent) pairs, grouped per actor."""
+        alive = data["alive"]
+        t_idx, a_idx = np.nonzero(alive)
+        out: dict[str, Any] = {
+            "t": torch.as_tensor(t_idx),
+            "agent": torch.as_tensor(a_idx),
+            "logp": torch.as_tensor(data["logp"][t_idx, a_idx]),
+            "values": torch.as_tensor(data["values"][t_idx, a_idx]),
+            "adv": torch.as_tensor(data["adv"][t_idx, a_idx]),
+            "returns": torch.as_tensor(data["returns"][t_idx, a_idx]),
+            "states": torch.as_tensor(data["states"]),
+        }
+        # Per agent, the observations and actions of its alive steps, in (t) order.
+        obs: dict[str, ObsTensor] = {}
+        acts: dict[str, torch.Tensor] = {}
+        pos = np.zeros(len(t_idx), np.int64)  # index of each sample in its agent's arrays
+        for i, a in enumerate(self.agents):
+            mine = np.flatnonzero(a_idx == i)
+            pos[mine] = np.arange(len(mine))
+            ts = t_idx[mine]
+            if len(ts):
+                obs[a] = self._obs_batch(a, [data["obs"][a][t] for t in ts])
+                acts[a] = torch.as_tensor(data["actions"][a][ts])
+        out["obs"], out["acts"], out["pos"] = obs, acts, torch.as_tensor(pos)
+        return out
+
+    def update(self, data: Mapping[str, Any]) -> dict[str, float]:
+        """Clipped-PPO epochs over one rollout: actors on their own observations, the
+        value net on the state."""
+        cfg = self.config
+        s = self._samples(data)
+        n = int(s["t"].shape[0])
+        stats: dict[str, list[float]] = {k: [] for k in ("policy", "value", "entropy", "approx_kl")}
+        if n < cfg.num_minibatches:
+            return {}
+        mb = n // cfg.num_minibatches
+        for _ in range(cfg.update_epochs):
+            perm = torch.as_tensor(self.rng.permutation(n))
+            for start in range(0, mb * cfg.num_minibatches, mb):
+                idx = perm[start : start + mb]
+                adv = s["adv"][idx]
+                if cfg.norm_adv and adv.numel() > 1:
+                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                logp = torch.zeros(len(idx))
+                entropy = torch.zeros(len(idx))
+                agent_of = s["agent"][idx]
+                for group in self._groups(self.agents):
+                    net = self.actor_for(group[0])
+                    sel, obs_parts, act_parts = [], [], []
+                    for a in group:
+                        i = self.agents.index(a)
+                        mine = torch.nonzero(agent_of == i).squeeze(-1)
+                        if len(mine) == 0:
+                            continue
+                        p = s["pos"][idx[mine]]
+                        sel.append(mine)
+                        obs_parts.append(_index(s["obs"][a], p))
+                        act_parts.append(s["acts"][a][p])
+                    if not sel:
+                        continue
+                    dist = net.dist(_cat_obs(obs_parts))
+                    rows = torch.cat(sel)
+                    logp[rows] = dist.log_prob(torch.cat(act_parts)).sum(-1)
+                    entropy[rows] = dist.entropy().sum(-1)
+                log_ratio = logp - s["logp"][idx]
+                ratio = log_ratio.exp()
+                pg = torch.max(
+                    -adv * ratio, -adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
+                ).mean()
+                v_all = self.critic(s["states"][s["t"][idx]])
+                value = v_all.gather(1, agent_of[:, None]).squeeze(1)
+                ret = s["returns"][idx]
+                if cfg.clip_vloss:
+                    old_v = s["values"][idx]
+                    v_clip = old_v + (value - old_v).clamp(-cfg.clip_coef, cfg.clip_coef)
+                    v_loss = 0.5 * torch.max((value - ret) ** 2, (v_clip - ret) ** 2).mean()
+                else:
+                    v_loss = 0.5 * ((value - ret) ** 2).mean()
+                ent = entropy.mean()
+                loss = pg - cfg.ent_coef * ent + cfg.vf_coef * v_loss
+                self.actor_opt.zero_grad(set_to_none=True)
+                self.critic_opt.zero_grad(set_to_none=True)
+                loss.backward()
+                if cfg.max_grad_norm > 0:
+                    nn.utils.clip_grad_norm_(self.actor_nets.parameters(), cfg.max_grad_norm)
+                    nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
+                self.actor_opt.step()
+                self.critic_opt.step()
+                with torch.no_grad():
+                    stats["policy"].append(pg.item())
+                    stats["value"].append(v_loss.item())
+                    stats["entropy"].append(ent.item())
+                    stats["approx_kl"].append(((ratio - 1) - log_ratio).mean().item())
+        self.updates += 1
+        out = {f"losses/{k}": float(np.mean(v)) for k, v in stats.items()}
+        stds = [net.log_std.detach().exp().mean().item() for net in self._actor_list()]
+        out["charts/action_std"] = float(np.mean(stds))
+        return out
+
+    def advance(self, env: Any) -> StepReport:
+        """One rollout and one MAPPO update."""
+        data, episodes = self.collect(env)
+        metrics = self.update(data)
+        return StepReport(steps=self.config.num_steps, episodes=episodes, metrics=metrics)
+
+    # ------------------------------------------------------------ checkpoints
+    def signature(self) -> dict[str, Any]:
+        """Agents and spaces this learner was built for."""
+        return {
+            "agents": list(self.agents),
+            "obs": {a: space_signature(s) for a, s in self.obs_spaces.items()},
+            "act": {a: space_signature(s) for a, s in self.action_spaces.items()},
+            "state": space_signature(self.state_space),
+        }
+
+    def _modules(self) -> dict[str, nn.Module]:
+        mods: dict[str, nn.Module] = {f"actor/{k}": m for k, m in self.actor_nets.items()}
+        mods["critic"] = self.critic
+        return mods
+
+    def state_dict(self) -> dict[str, Any]:
+        """Networks, optimisers, RNGs and counters (no replay: PPO is on-policy)."""
+        return {
+            "modules": {k: m.state_dict() for k, m in self._modules().items()},
+            "optimizers": {
+                "actor": self.actor_opt.state_dict(),
+                "critic": self.critic_opt.state_dict(),
+            },
+            "rng": rng_state(self.rng),
+            "torch_rng": self.torch_gen.get_state(),
+            "global_step": self.global_step,
+            "updates": self.updates,
+        }
+
+    def save(self, path: str | os.PathLike[str], include_buffer: bool = True) -> Path:
+        """Atomic checkpoint; ``include_buffer`` is accepted so every learner saves alike.
+        A resumed run starts a new episode."""
+        return save_checkpoint(
+            path,
+            {
+                "kind": self.kind,
+                "config": config_to_dict(self.config),
+                "signature": self.signature(),
+                "state": self.state_dict(),
+            },
+        )
+
+    def load(self, path: str | os.PathLike[str]) -> None:
+        """Restore a checkpoint written by :meth:`save` for the same config and spaces."""
+        data = load_checkpoint(path, self.kind)
+        check_match(path, "config", data["config"], config_to_dict(self.config))
+        check_match(path, "spaces", data["signature"], self.signature())
+        st = data["state"]
+        for k, m in self._modules().items():
+            load_module_state(path, k, m, st["modules"][k])
+        self.actor_opt.load_state_dict(st["optimizers"]["actor"])
+        self.critic_opt.load_state_dict(st["optimizers"]["critic"])
+        set_rng_state(self.rng, st["rng"])
+        self.torch_gen.set_state(st["torch_rng"])
+        self.global_step = int(st["global_step"])
+        self.updates = int(st["updates"])
+        self._obs = None
+
+    @classmethod
+    def from_checkpoint(cls, path: str | os.PathLike[str], env: Any) -> MAPPO:
+        """Rebuild a learner for ``env`` from a checkpoint's own config, then load it."""
+        data = load_checkpoint(path, cls.kind)
+        learner = cls.from_env(env, MAPPOConfig.from_dict(data["config"]))
+        learner.load(path)
+        return learner
