@@ -1,0 +1,313 @@
+"""Robust MADDPG vs MADDPG on the paper's test bed, the particle environments (mpe2).
+
+Scenarios (reward terms from :class:`robust_marl.common.mpe_terms.MPETerms`):
+
+* ``simple_spread`` (cooperative navigation, 2 agents, 2 landmarks): terms
+  ``cover`` and ``collide``; nominal = mpe2's reward ``0.5 cover + 0.5 collide``;
+  the uncertainty set of both agents is the hull of the nominal weighting and
+  two arenas, ``coverage`` (cover 1, collide 0.1) and ``safety`` (cover 0.2,
+  collide 2);
+* ``simple_adversary`` (physical deception, 2 good agents, 1 adversary): terms
+  ``goal`` and ``deceive``; nominal = mpe2's reward (goal 1, deceive 1); the
+  good agents' set is the hull of the nominal and two arenas, ``reach`` (goal 1,
+  deceive 0.2) and ``decoy`` (goal 0.4, deceive 1.5); the adversary's reward is
+  certain (its own distance to the goal) in every method.
+
+Methods, all with the same hyper-parameters, env steps and updates: ``maddpg``
+(trained on the nominal reward), ``robust`` (the robust learner over the hull),
+and with ``--arena-methods`` one MADDPG per arena, trained on that arena's
+reward. Each trained policy is scored by
+:func:`robust_marl.robust.evaluation.robust_evaluate` on the same evaluation
+episodes: nominal return, each arena's return, worst arena (worst fixed
+weighting of the hull), exact state-wise worst and a trained nature; with
+``--cross-play`` also teams mixing methods (first evaluated agent from one
+method, the rest from another).
+
+    python tools/mpe_experiment.py --scenario simple_spread --seeds 5 --steps 12000 --jobs 2
+        [--out runs/mpe_simple_spread] [--arena-methods] [--cross-play]
+
+Run again with the same ``--out`` to resume; ``--summarise-only`` rebuilds
+``results.json``, ``table.md`` and ``plot.png`` from the finished jobs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np
+import torch
+
+from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.common.mpe_terms import MPE_NOMINAL, SCENARIOS, MPETerms
+from robust_marl.common.training import train
+from robust_marl.robust.evaluation import robust_evaluate
+from robust_marl.robust.experiments import (
+    MixedTeam,
+    job_dir,
+    run_jobs,
+    summarise,
+    summary_table,
+    write_json,
+)
+from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
+from robust_marl.robust.weight_sets import WeightSet, make_weight_set
+
+ARENAS: dict[str, dict[str, dict[str, float]]] = {
+    "simple_spread": {
+        "coverage": {"cover": 1.0, "collide": 0.1},
+        "safety": {"cover": 0.2, "collide": 2.0},
+    },
+    "simple_adversary": {
+        "reach": {"goal": 1.0, "deceive": 0.2},
+        "decoy": {"goal": 0.4, "deceive": 1.5},
+    },
+}
+ENV_KW: dict[str, dict[str, Any]] = {
+    "simple_spread": {"N": 2, "max_cycles": 25},
+    "simple_adversary": {"N": 2, "max_cycles": 25},
+}
+
+
+@dataclasses.dataclass
+class Settings:
+    """Everything a job needs (picklable)."""
+
+    scenario: str
+    steps: int
+    batch_size: int
+    train_every: int
+    eval_episodes: int
+    nature_episodes: int
+    nature_steps: int
+    eval_seed: int
+    learner: dict[str, Any]
+    out: str
+
+
+def uncertain_agents(scenario: str, agents: list[str]) -> list[str]:
+    """The agents whose reward is uncertain (the adversary's is not)."""
+    return [a for a in agents if not a.startswith("adversary")]
+
+
+def hull_spec(scenario: str) -> dict[str, Any]:
+    return {"kind": "hull", "vertices": ARENAS[scenario], "include_nominal": True}
+
+
+def weight_sets(scenario: str, agents: list[str]) -> dict[str, WeightSet]:
+    ws = make_weight_set(hull_spec(scenario), SCENARIOS[scenario], MPE_NOMINAL[scenario])
+    return dict.fromkeys(uncertain_agents(scenario, agents), ws)
+
+
+def make_env(scenario: str, method: str = "maddpg") -> MPETerms:
+    """The env a method trains on: mpe2's reward, or an arena's for ``arena_<name>``."""
+    if method.startswith("arena_"):
+        w = ARENAS[scenario][method.removeprefix("arena_")]
+        agents = MPETerms(scenario, **ENV_KW[scenario]).possible_agents
+        agent_w = {a: w for a in uncertain_agents(scenario, agents)}
+        return MPETerms(scenario, agent_weights=agent_w, **ENV_KW[scenario])
+    return MPETerms(scenario, **ENV_KW[scenario])
+
+
+def build(method: str, env: MPETerms, seed: int, s: Settings) -> MADDPG:
+    common = dict(s.learner, seed=seed, batch_size=s.batch_size, train_every=s.train_every)
+    if method != "robust":
+        return MADDPG.from_env(env, MADDPGConfig(**common))
+    fixed = {a: {"kind": "nominal"} for a in env.possible_agents if a.startswith("adversary")}
+    cfg = RobustMADDPGConfig(
+        **common, term_names=SCENARIOS[s.scenario], nominal_weights=MPE_NOMINAL[s.scenario],
+        uncertainty=hull_spec(s.scenario), agent_uncertainty=fixed,
+    )  # fmt: skip
+    return RobustMADDPG.from_env(env, cfg)
+
+
+def evaluate(policy: Any, s: Settings, seed: int, nature: bool) -> dict[str, Any]:
+    env = MPETerms(s.scenario, **ENV_KW[s.scenario])
+    return robust_evaluate(
+        policy, env, weight_sets(s.scenario, env.possible_agents),
+        episodes=s.eval_episodes, seed=s.eval_seed,
+        nature_episodes=s.nature_episodes if nature else 0, nature_seed=s.eval_seed + 10_000,
+        nature_steps=s.nature_steps, torch_seed=seed,
+    )  # fmt: skip
+
+
+def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
+    """Train one (method, seed) and evaluate it; a plain function (any dispatcher can run it)."""
+    torch.set_num_threads(1)
+    env = make_env(s.scenario, method)
+    learner = build(method, env, seed, s)
+    t0 = time.perf_counter()
+    train(learner, env, s.steps)
+    train_s = time.perf_counter() - t0
+    learner.save(job_dir(s.out, method, seed) / "final.pt", include_buffer=False)
+    t1 = time.perf_counter()
+    result = evaluate(learner, s, seed, nature=True)
+    result["eval_seed"] = result.pop("seed")
+    result.update(
+        train_seconds=train_s, eval_seconds=time.perf_counter() - t1, updates=learner.updates
+    )
+    return result
+
+
+def cross_job(pair: str, seed: int, s: Settings) -> dict[str, Any]:
+    """Cross-play ``row~col``: the first uncertain agent from ``row``, the rest from ``col``."""
+    torch.set_num_threads(1)
+    row, col = pair.split("~")
+    env = MPETerms(s.scenario, **ENV_KW[s.scenario])
+    out = s.out
+    lrn = {
+        m: (RobustMADDPG if m == "robust" else MADDPG).from_checkpoint(
+            job_dir(out, m, seed) / "final.pt", make_env(s.scenario, m)
+        )
+        for m in (row, col)
+    }
+    first = uncertain_agents(s.scenario, env.possible_agents)[0]
+    team = MixedTeam({a: lrn[row] if a == first else lrn[col] for a in env.possible_agents})
+    result = evaluate(team, s, seed, nature=False)
+    result["eval_seed"] = result.pop("seed")
+    return result
+
+
+def per_seed(result: dict[str, Any], metric: str) -> float:
+    vals = []
+    for row in result["agents"].values():
+        if metric.startswith("points/"):
+            vals.append(row["points"][metric.split("/", 1)[1]]["mean"])
+        else:
+            vals.append(row[metric]["mean"])
+    return float(np.mean(vals))
+
+
+def plot(summary: dict[str, Any], labels: dict[str, str], path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    methods = list(summary["methods"])
+    keys = list(labels)
+    fig, ax = plt.subplots(figsize=(11, 4.5))
+    width = 0.8 / len(methods)
+    x = np.arange(len(keys))
+    for k, m in enumerate(methods):
+        means = [summary["methods"][m][key]["mean"] for key in keys]
+        errs = [summary["methods"][m][key]["ci95"] or 0.0 for key in keys]
+        ax.bar(x + (k - (len(methods) - 1) / 2) * width, means, width, yerr=errs, capsize=3,
+               label=m)  # fmt: skip
+    ax.set_xticks(x)
+    ax.set_xticklabels([labels[k] for k in keys], rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("episode return (mean over seeds, 95% CI)")
+    ax.set_title(title)
+    ax.axhline(0, color="k", lw=0.5)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--scenario", choices=sorted(ARENAS), default="simple_spread")
+    p.add_argument("--steps", type=int, default=12_000)
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--jobs", type=int, default=1, help="(method, seed) jobs in parallel")
+    p.add_argument("--batch-size", type=int, default=256)
+    p.add_argument("--train-every", type=int, default=4)
+    p.add_argument("--eval-episodes", type=int, default=50)
+    p.add_argument("--nature-episodes", type=int, default=50)
+    p.add_argument("--nature-steps", type=int, default=300)
+    p.add_argument("--eval-seed", type=int, default=90_000)
+    p.add_argument("--arena-methods", action="store_true", help="also one MADDPG per arena")
+    p.add_argument("--cross-play", action="store_true", help="also mixed teams of methods")
+    p.add_argument("--out", default=None)
+    p.add_argument("--summarise-only", action="store_true")
+    args = p.parse_args()
+    out = Path(args.out or f"runs/mpe_{args.scenario}")
+    out.mkdir(parents=True, exist_ok=True)
+    learner = dict(
+        gamma=0.95, tau=0.01, actor_lr=1e-3, critic_lr=1e-3, buffer_size=100_000,
+        learning_starts=1_000, noise_std=0.1, actor_hidden=(64, 64), critic_hidden=(64, 64),
+        critic_input="state",
+    )  # fmt: skip
+    settings = Settings(
+        args.scenario, args.steps, args.batch_size, args.train_every, args.eval_episodes,
+        args.nature_episodes, args.nature_steps, args.eval_seed, learner, str(out),
+    )  # fmt: skip
+    methods = ["maddpg", "robust"]
+    if args.arena_methods:
+        methods += [f"arena_{n}" for n in ARENAS[args.scenario]]
+    jobs = [(m, s) for s in range(args.seeds) for m in methods]
+    t0 = time.perf_counter()
+    if args.summarise_only:
+        results = [
+            json.loads((job_dir(out, m, s) / "result.json").read_text())
+            for m, s in jobs
+            if (job_dir(out, m, s) / "result.json").is_file()
+        ]
+    else:
+        results = run_jobs(train_job, jobs, settings, out, args.jobs)
+    cross: list[dict[str, Any]] = []
+    if args.cross_play:
+        pairs = [f"{a}~{b}" for a in methods for b in methods if a != b]
+        cjobs = [(pr, s) for s in range(args.seeds) for pr in pairs]
+        cross = run_jobs(cross_job, cjobs, settings, out / "cross", args.jobs)
+    wall = time.perf_counter() - t0
+    arenas = [*ARENAS[args.scenario], "nominal"]
+    labels = {
+        "nominal": "nominal return",
+        "worst_fixed": "worst arena (worst fixed weighting)",
+        "stepwise_worst": "exact state-wise worst",
+        "nature": "trained-nature worst",
+        **{f"points/{a}": f"arena: {a}" for a in arenas},
+    }
+    summary = summarise(results, methods, list(labels), per_seed, reference="robust")
+    cross_summary = None
+    if cross:
+        pairs = sorted({r["method"] for r in cross})
+        keys = [k for k in labels if k != "nature"]
+        cross_summary = summarise(cross, pairs, keys, per_seed, reference=pairs[0])
+        cross_summary.pop("paired")
+    meta = {
+        "scenario": args.scenario, "steps": args.steps, "seeds": args.seeds, "jobs": args.jobs,
+        "wall_minutes_this_invocation": wall / 60, "load_average": os.getloadavg(),
+        "train_minutes": {
+            m: float(np.mean([r["train_seconds"] for r in results if r["method"] == m]) / 60)
+            for m in methods if any(r["method"] == m for r in results)
+        },
+        "settings": dataclasses.asdict(settings),
+    }  # fmt: skip
+    write_json(
+        out / "results.json",
+        {"meta": meta, "summary": summary, "cross_play": cross_summary, "runs": results},
+    )
+    head = (
+        f"mpe2 {args.scenario} ({ENV_KW[args.scenario]}), {args.steps} env steps per run, "
+        f"update every {args.train_every} steps (batch {args.batch_size}), "
+        f"{len(summary['methods']['robust']['seeds'])} seeds per method, {args.eval_episodes} "
+        "evaluation episodes; per seed the mean over episodes and uncertain agents, then the "
+        "mean over seeds ± 95% t-interval half-width; last columns: paired t-test over seeds.\n\n"
+    )
+    table = head + summary_table(summary, labels, {}, "robust")
+    if cross_summary:
+        table += "\nCross-play (row~col: first uncertain agent from row, the others from col):\n\n"
+        keys = {k: v for k, v in labels.items() if k != "nature"}
+        rows = ["| team | " + " | ".join(keys.values()) + " |", "|" + "---|" * (len(keys) + 1)]
+        for pr, vals in cross_summary["methods"].items():
+            cells = [f"{vals[k]['mean']:.2f} ± {vals[k]['ci95'] or 0:.2f}" for k in keys]
+            rows.append(f"| {pr} | " + " | ".join(cells) + " |")
+        table += "\n".join(rows) + "\n"
+    (out / "table.md").write_text(table)
+    plot(summary, labels, out / "plot.png", f"mpe2 {args.scenario}: robust vs MADDPG")
+    print(table)
+    print(json.dumps(meta, indent=1))
+
+
+if __name__ == "__main__":
+    main()
