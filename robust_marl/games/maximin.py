@@ -114,5 +114,22 @@ def minimax_mixture(vectors: FloatArray) -> tuple[FloatArray, float]:
     """
     if vectors.shape[0] == 1:
         return np.ones(1), float(vectors[0].max())
+    if vectors.shape[0] == 2:
+        return _two_row_mixture(vectors)
     z, _ = _simplex_lp(vectors.T, -1.0)
+    return z, float(np.max(z @ vectors))
+
+
+def _two_row_mixture(vectors: FloatArray) -> tuple[FloatArray, float]:
+    """Closed form for two rows: ``f(t) = max_a (t v_1 + (1 - t) v_2)_a`` is convex and
+    piecewise linear in ``t``, so its minimum over [0, 1] is at an end or where two lines cross."""
+    v1, v2 = vectors
+    slope = v1 - v2
+    da = slope[:, None] - slope[None, :]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cross = (v2[None, :] - v2[:, None]) / da
+    ts = np.r_[0.0, 1.0, cross[np.isfinite(cross) & (cross > 0.0) & (cross < 1.0)]]
+    vals = np.max(ts[:, None] * v1[None, :] + (1.0 - ts[:, None]) * v2[None, :], axis=1)
+    t = float(ts[int(np.argmin(vals))])
+    z = np.array([t, 1.0 - t])
     return z, float(np.max(z @ vectors))
