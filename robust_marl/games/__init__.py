@@ -9,6 +9,7 @@ Modules, bottom up (each imports only those above it):
 * ``robust_game``: robust games, worst cases, robust best responses, the
   robust Nash gap and nature's worst-case choice;
 * ``robust_nash``: robust Nash equilibria of two-player robust games;
+* ``robust_n_player``: robust Nash equilibria of small N-player robust games;
 * ``markov_game``, ``grid_games``: tabular Markov games, Hu & Wellman's
   grid games and a racing grid;
 * ``robust_zero_sum``: robust max-min in zero-sum matrix and Markov games;
@@ -38,13 +39,16 @@ from robust_marl.games.nash import (
 from robust_marl.games.nash_q import nash_q, robust_nash_q
 from robust_marl.games.payoff_sets import BallSet, BoxSet, HullSet
 from robust_marl.games.robust_game import (
+    RobustEquilibrium,
     RobustMatrixGame,
+    RobustNashResult,
     nature_choice,
     robust_best_response,
     robust_nash_gap,
     robust_values,
 )
-from robust_marl.games.robust_nash import RobustEquilibrium, RobustNashResult, solve_robust_nash
+from robust_marl.games.robust_n_player import pure_robust_equilibria, solve_robust_nash_n_player
+from robust_marl.games.robust_nash import solve_robust_nash
 from robust_marl.games.robust_zero_sum import (
     RobustZeroSumSolution,
     ZeroSumMarkovSolution,
@@ -82,6 +86,7 @@ __all__ = [
     "nash_q",
     "nash_value_iteration",
     "nature_choice",
+    "pure_robust_equilibria",
     "racing_grid_game",
     "robust_best_response",
     "robust_max_min_operator",
@@ -93,6 +98,7 @@ __all__ = [
     "select_equilibrium",
     "solve_nash",
     "solve_robust_nash",
+    "solve_robust_nash_n_player",
     "solve_robust_zero_sum",
     "solve_zero_sum",
     "stage_gap",

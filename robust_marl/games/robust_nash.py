@@ -55,6 +55,7 @@ from robust_marl.games.robust_game import (
     robust_nash_gap,
     robust_values,
 )
+from robust_marl.games.robust_n_player import solve_robust_nash_n_player
 
 __all__ = ["solve_robust_nash"]
 
@@ -449,10 +450,13 @@ def solve_robust_nash(
     find_all: bool = False,
     with_nature: bool = True,
 ) -> RobustNashResult:
-    """Robust Nash equilibria of a two-player robust game (method in the module docstring).
+    """Robust Nash equilibria of a robust game (method in the module docstring).
+
+    Two players use the method above; three or more go to
+    :func:`~robust_marl.games.robust_n_player.solve_robust_nash_n_player`.
 
     Args:
-        game: the robust game (two players; any mix of hull, box and ball sets).
+        game: the robust game (any mix of hull, box and ball sets).
         selection: ``"first"``, ``"welfare"`` (on worst-case values) or a callable.
         tol: accept an equilibrium when its robust Nash gap is at most
             ``tol * max(1, largest absolute nominal payoff)``.
@@ -473,7 +477,7 @@ def solve_robust_nash(
     if not isinstance(game, RobustMatrixGame):
         raise ValueError(f"solve_robust_nash needs a RobustMatrixGame, got {type(game).__name__}")
     if game.n_players != 2:
-        raise ValueError(f"solve_robust_nash handles two players, game has {game.n_players}")
+        return solve_robust_nash_n_player(game, selection, tol, tie_tol, find_all, with_nature)
     scale = payoff_scale(game)
     if all(isinstance(s, BoxSet) for s in game.sets):
         lower = MatrixGame([s.lower for s in game.sets])  # type: ignore[union-attr]
