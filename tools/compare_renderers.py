@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 from racing.sensing import fast_camera as fc
 from racing.sensing.bullet_camera import BulletCamera
 from racing.sensing.camera_config import CameraConfig
-from racing.sim.track import get_track, shipped_track_names
+from racing.sim.track import get_track, project_track_names
 from racing.sim.world import World
 
 try:  # run as a script (tools/ on the path) or imported as tools.compare_renderers
@@ -156,7 +156,7 @@ def _iou(a: NDArray[np.bool_], b: NDArray[np.bool_]) -> tuple[int, int]:
 def compare(poses: int, seed: int, png: str | None, config: CameraConfig) -> dict[str, Any]:
     rng = np.random.default_rng(seed)
     machine_before = machine_reference()
-    names = shipped_track_names()
+    names = project_track_names()
     per_track = [poses // len(names) + (i < poses % len(names)) for i in range(len(names))]
     ious: dict[str, list[float]] = {k: [] for k in CLASSES}
     pooled = {k: [0, 0] for k in CLASSES}

@@ -25,7 +25,10 @@ Conventions (checked against the real DeepRacer files):
 from __future__ import annotations
 
 import bisect
+import difflib
 import math
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Literal, NamedTuple
 
@@ -39,14 +42,20 @@ __all__ = [
     "Track",
     "TrackFormatError",
     "TrackProjection",
+    "TrackWarning",
+    "deepracer_track_names",
     "get_track",
     "load_track",
+    "project_track_names",
     "shipped_track_names",
+    "shipped_track_path",
 ]
 
 LaneName = Literal["center", "inner", "outer"]
 
 _TRACKS_DIR = Path(__file__).resolve().parents[2] / "tracks"
+# DeepRacer's route files, byte for byte (Apache-2.0; LICENSE and NOTICE beside them).
+_DEEPRACER_DIR = _TRACKS_DIR / "deepracer"
 # Free road kept at each end of an open track for random start poses (a car length).
 _END_MARGIN = 0.3
 # Relative tolerance (times the track's bounding-box size) for "same point".
@@ -61,6 +70,14 @@ _FAST_SLACK = 1e-9
 
 class TrackFormatError(RacingError):
     """A route file or array is not a valid track; the message is one line."""
+
+
+class TrackWarning(UserWarning):
+    """A route file is accepted with a oddity worth knowing (said once per file)."""
+
+
+# Files already warned about (a warning says it once per file per process).
+_WARNED_MISALIGNED: set[str] = set()
 
 
 class TrackProjection(NamedTuple):
@@ -255,6 +272,66 @@ def _ray_distance(
         best = np.min(np.where(ok, lam, np.inf), axis=1)
         out[sl] = np.where(np.isfinite(best), best, out[sl])
     return out
+
+
+def _check_sides(track: Track, fail: Callable[[str], TrackFormatError]) -> NDArray[np.int64]:
+    """Each row's inner and outer points lie on opposite sides of the centre line, inner always on one side.
+
+    First judged in the row's own frame (the centre line's tangent at the row).
+    A row that fails there gets a second opinion, the one DeepRacer's own
+    ``is_left_of_center`` gives: the side of each border point relative to its
+    nearest centre-line segment.  Some real files (``Tokyo_Training_track``)
+    sample their border points up to ~0.7 m along the track from the row's
+    centre point, so on a wiggling centre line the row frame puts a border point
+    on the wrong side while the road itself is sound.  Such rows are accepted
+    if the centre point is on the road and the second opinion agrees, with one
+    warning per file; a row that fails both (borders swapped, centre outside
+    the road) is refused.  The file is not changed: waypoint indices stay the
+    file's, and the half-widths are measured along the normal anyway.
+    """
+    center, inner, outer = track.center, track.inner, track.outer
+    tx, ty = track._tangent[:, 0], track._tangent[:, 1]
+    side_in = _cross(tx, ty, *(inner - center).T)
+    side_out = _cross(tx, ty, *(outer - center).T)
+    inner_sign = 1.0 if track.inner_is_left else -1.0
+    suspect = ~((side_in * inner_sign > 0) & (side_out * inner_sign < 0))
+    rows = np.flatnonzero(suspect)
+    if not len(rows):
+        return rows
+    lat_in = track.project(inner[rows]).lateral
+    lat_out = track.project(outer[rows]).lateral
+    on_road = track.on_track(center[rows])
+    for k, row in enumerate(rows.tolist()):
+        if not (lat_in[k] * lat_out[k] < 0 and on_road[k]):
+            raise fail(f"centre line is not between the borders at row {row}")
+        if lat_in[k] * inner_sign < 0:
+            raise fail(f"inner border changes side of the centre line at row {row}")
+    return rows
+
+
+def _warn_misaligned(track: Track, rows: NDArray[np.int64], label: str) -> None:
+    """Say once per file which rows :func:`_check_sides` accepted on its second opinion."""
+    if label in _WARNED_MISALIGNED:
+        return
+    _WARNED_MISALIGNED.add(label)
+    off = _segment_distance(track.center[rows], track.inner[rows], track.outer[rows])
+    warnings.warn(
+        f"{label}: {len(rows)} rows whose border points are not across from their centre "
+        f"point (up to {off.max():.2f} m off the inner-outer segment, first row "
+        f"{int(rows[0])}); accepted as DeepRacer does, sides judged by the nearest "
+        "centre-line segment",
+        TrackWarning,
+        stacklevel=4,
+    )
+
+
+def _segment_distance(
+    p: NDArray[np.float64], a: NDArray[np.float64], b: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Distance from each point p[k] to the segment a[k]-b[k]."""
+    ab = b - a
+    t = np.clip(np.sum((p - a) * ab, axis=1) / np.sum(ab * ab, axis=1), 0.0, 1.0)
+    return np.asarray(np.linalg.norm(p - (a + t[:, None] * ab), axis=1))
 
 
 class Track:
@@ -488,10 +565,18 @@ class Track:
         return self._bands
 
     @classmethod
-    def from_array(cls, array: ArrayLike, name: str = "track", source: str | None = None) -> Track:
+    def from_array(
+        cls,
+        array: ArrayLike,
+        name: str = "track",
+        source: str | None = None,
+        *,
+        warn: bool = True,
+    ) -> Track:
         """Validate a (N, 6) route array and build a track.
 
         ``source`` (a file path) names the data in error messages; otherwise ``name`` does.
+        ``warn=False`` keeps a known file's accepted oddities quiet (see :func:`_check_sides`).
         Raises :class:`TrackFormatError` (a ``ValueError``) with a one-line message.
         """
         label = source if source is not None else name
@@ -539,17 +624,7 @@ class Track:
             raise fail(f"zero track width at row {row} (inner and outer borders coincide)")
 
         track = cls(center, inner, outer, name=name, closed=closed)
-        tx, ty = track._tangent[:, 0], track._tangent[:, 1]
-        side_in = _cross(tx, ty, *(inner - center).T)
-        side_out = _cross(tx, ty, *(outer - center).T)
-        between = side_in * side_out < 0
-        if not between.all():
-            row = int(np.flatnonzero(~between)[0])
-            raise fail(f"centre line is not between the borders at row {row}")
-        sign_in = np.sign(side_in)
-        if not (sign_in == sign_in[0]).all():
-            row = int(np.flatnonzero(sign_in != sign_in[0])[0])
-            raise fail(f"inner border changes side of the centre line at row {row}")
+        misaligned = _check_sides(track, fail)
 
         if closed:
             a_c, a_i, a_o = (abs(_signed_area(p[:-1])) for p in (center, inner, outer))
@@ -572,6 +647,8 @@ class Track:
             if len(hits):
                 i, j = hits[0]
                 raise fail(f"{what} crosses itself (segments {i} and {j})")
+        if warn and len(misaligned):
+            _warn_misaligned(track, misaligned, label)
         return track
 
     # ------------------------------------------------------------ properties
@@ -1085,7 +1162,7 @@ class Track:
         return np.asarray(rng.permutation(dist))
 
 
-def load_track(path: str | Path) -> Track:
+def load_track(path: str | Path, *, warn: bool = True) -> Track:
     """Load and validate a route ``.npy`` file; bad files raise :class:`TrackFormatError`."""
     p = Path(path)
     if p.suffix != ".npy":
@@ -1099,22 +1176,48 @@ def load_track(path: str | Path) -> Track:
         raise TrackFormatError(f"{p}: unreadable .npy file ({reason})") from None
     if not isinstance(data, np.ndarray) or not np.issubdtype(data.dtype, np.number):
         raise TrackFormatError(f"{p}: expected a numeric array, got dtype {data.dtype}")
-    return Track.from_array(data, name=p.stem, source=str(p))
+    return Track.from_array(data, name=p.stem, source=str(p), warn=warn)
 
 
-def shipped_track_names() -> list[str]:
-    """Names of the tracks in the project's ``tracks/`` folder, sorted."""
+def project_track_names() -> list[str]:
+    """Names of the project's own tracks (``tracks/*.npy``), sorted."""
     return sorted(p.stem for p in _TRACKS_DIR.glob("*.npy"))
 
 
+def deepracer_track_names() -> list[str]:
+    """DeepRacer's track names (``tracks/deepracer/*.npy``, the simapp's route files), sorted."""
+    return sorted(p.stem for p in _DEEPRACER_DIR.glob("*.npy"))
+
+
+def shipped_track_names() -> list[str]:
+    """Every track selectable by name: the project's own first, then DeepRacer's."""
+    return project_track_names() + deepracer_track_names()
+
+
+def shipped_track_path(name: str) -> Path | None:
+    """The route file of a shipped track name, or None (the project's own win a clash)."""
+    for folder in (_TRACKS_DIR, _DEEPRACER_DIR):
+        path = folder / f"{name}.npy"
+        if name and "/" not in name and "\\" not in name and path.is_file():
+            return path
+    return None
+
+
 def get_track(name_or_path: str | Path) -> Track:
-    """A shipped track by name (e.g. ``"oval"``) or any route file by path."""
+    """A shipped track by name (``"oval"``, DeepRacer's ``"reInvent2019_track"``) or any route file by path."""
     text = str(name_or_path)
-    if text in shipped_track_names():
-        return load_track(_TRACKS_DIR / f"{text}.npy")
+    shipped = shipped_track_path(text)
+    if shipped is not None:
+        # A shipped file's oddities are known and documented (tracks/deepracer/NOTICE).
+        return load_track(shipped, warn=False)
     path = Path(name_or_path)
     if path.suffix == ".npy" or path.exists():
         return load_track(path)
+    names = shipped_track_names()
+    close = [n for n in names if text.lower() in n.lower()][:3] if text else []
+    close = close or difflib.get_close_matches(text, names, n=3)
+    hint = f"; did you mean {', '.join(close)}?" if close else ""
     raise RacingError(
-        f"unknown track {text!r}; available: {', '.join(shipped_track_names()) or '(none)'}"
+        f"unknown track {text!r}{hint} (`race tracks` lists the {len(names)} shipped tracks: "
+        f"{', '.join(project_track_names())} and DeepRacer's by their names)"
     )

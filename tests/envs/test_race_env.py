@@ -15,7 +15,7 @@ import racing  # noqa: F401  (registers the envs)
 from racing.drivers.pure_pursuit import pure_pursuit
 from racing.envs.race_env import RaceEnv
 from racing.rewards.terms import RewardFunctionError
-from racing.sim.track import get_track, load_track, shipped_track_names
+from racing.sim.track import get_track, load_track, project_track_names
 from tests.paths import DEEPRACER_ROUTES as ROUTES
 
 SMALL_CAMERA = {"width": 64, "height": 48}
@@ -144,7 +144,7 @@ def _drive_lap(track_name_or_path: str | Path, speed: float) -> dict:
 
 
 @pytest.mark.parametrize("speed", [1.0, 2.0])
-@pytest.mark.parametrize("track", [*shipped_track_names(), "reInvent2019_track"])
+@pytest.mark.parametrize("track", [*project_track_names(), "reInvent2019_track"])
 def test_pure_pursuit_drives_a_full_lap(track: str, speed: float) -> None:
     path: str | Path = ROUTES / f"{track}.npy" if track == "reInvent2019_track" else track
     info = _drive_lap(path, speed)

@@ -22,7 +22,7 @@ from racing.race.core import CoreConfig, RaceCore
 from racing.rewards.params import RACE_KEYS
 from racing.rewards.terms import BUILTIN_FUNCTIONS, RewardSpec, bubble_reward, safe_angle_reward
 from racing.sim.obstacles import ObstacleConfig
-from racing.sim.track import get_track, load_track, shipped_track_names
+from racing.sim.track import get_track, load_track, project_track_names
 from tests.paths import DEEPRACER_ROUTES as ROUTES
 
 CLOSED_REAL = [
@@ -257,11 +257,11 @@ def test_two_cars_driven_into_each_other_both_crash() -> None:
 
 
 # ---------------------------------------------------------------------- bots
-@pytest.mark.parametrize("track_name", [*shipped_track_names(), *CLOSED_REAL])
+@pytest.mark.parametrize("track_name", [*project_track_names(), *CLOSED_REAL])
 def test_lane_bot_drives_three_laps_past_a_box_in_the_other_lane(track_name: str) -> None:
     track = (
         get_track(track_name)
-        if track_name in shipped_track_names()
+        if track_name in project_track_names()
         else load_track(ROUTES / f"{track_name}.npy")
     )
     # A 0.4 m-wide box centred in one lane of a 0.61 m road leaves no room for a 0.2 m car

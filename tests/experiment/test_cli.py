@@ -336,10 +336,26 @@ def test_listings_and_help(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -
     assert main(["presets"]) == 0
     text = capsys.readouterr().out
     assert all(name in text for name in PRESETS)
+    assert main(["tracks"]) == 0
+    listing = capsys.readouterr().out.splitlines()
+    assert len(listing) == 1 + 3 + 127  # header, the project's tracks, DeepRacer's
+    tokyo = next(line for line in listing if line.startswith("Tokyo_Training_track "))
+    assert tokyo.split() == [
+        "Tokyo_Training_track",
+        "22.6",
+        "0.65-1.97",
+        "169",
+        "closed",
+        "deepracer",
+    ]
+    assert any(line.split()[-2:] == ["open", "deepracer"] for line in listing)  # Straight_track
     preview = tmp_path / "tracks.png"
-    assert main(["tracks", "--preview", str(preview)]) == 0
-    assert "reinvent2018" in capsys.readouterr().out
-    assert cv2.imread(str(preview)).shape[0] == 360
+    assert main(["tracks", "reinvent2018", "Tokyo_Training_track", "--preview", str(preview)]) == 0
+    out = capsys.readouterr().out
+    assert "reinvent2018" in out and "Tokyo_Training_track" in out and "oval" not in out
+    assert cv2.imread(str(preview)).shape[:2] == (360, 720)
+    assert main(["tracks", "Tokyo"]) == 2
+    assert "did you mean Tokyo_Training_track" in capsys.readouterr().err
     with pytest.raises(SystemExit) as exc:
         main(["--help"])
     assert exc.value.code == 0
