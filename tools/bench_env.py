@@ -7,6 +7,7 @@ so the figures are the env's own cost. The TinyRenderer rows are the
 reference ("before") camera path, measured in the same run as the fast one.
 
     .venv/bin/python tools/bench_env.py [--steps N] [--track NAME] [--repeats R] [--skip-reference]
+        [--only-state-lidar]
 """
 
 from __future__ import annotations
@@ -78,6 +79,9 @@ def main() -> None:
     parser.add_argument("--track", default="reinvent2018")
     parser.add_argument("--skip-reference", action="store_true", help="skip the TinyRenderer rows")
     parser.add_argument(
+        "--only-state-lidar", action="store_true", help="only the state and lidar rows"
+    )
+    parser.add_argument(
         "--repeats",
         type=int,
         default=3,
@@ -100,6 +104,15 @@ def main() -> None:
         "machine_before": machine_reference(),
     }
     out["state_1car"] = median_of(bench_single, n, track, observation="state")
+    # DeepRacer's lidar (64 beams, noise, 1 cm steps) alone, and its sector output.
+    out["lidar_1car"] = median_of(bench_single, n, track, observation="lidar")
+    out["sector_lidar_1car"] = median_of(
+        bench_single, n, track, observation="lidar", lidar={"kind": "SECTOR_LIDAR"}
+    )
+    if args.only_state_lidar:
+        out["machine_after"] = machine_reference()
+        print(json.dumps(out, indent=2))
+        return
     for renderer in ("fast", "tiny"):
         if renderer == "tiny" and args.skip_reference:
             continue

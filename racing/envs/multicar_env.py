@@ -11,7 +11,14 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from racing.envs.observations import FrameStacker, ObservationKind, observation_space_for
+from racing.envs.observations import (
+    CAMERA_KINDS,
+    LIDAR_KINDS,
+    FrameStacker,
+    LidarSensor,
+    ObservationKind,
+    observation_space_for,
+)
 from racing.envs.opponent_features import PER_CAR, state_observation
 from racing.envs.spec import MultiCarSpec, build_race
 from racing.errors import RacingError
@@ -104,6 +111,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
             opts.camera_config(),
             opts.frame_stack,
             PER_CAR * opts.opponent_features,
+            opts.lidar_config(),
         )
         reward = opts.reward
         if isinstance(reward, list):
@@ -125,6 +133,9 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
             -FEATURE_BOUND, FEATURE_BOUND, shape=(total * (CAR_FEATURE_DIM + 1),), dtype=np.float32
         )
         self._stack = FrameStacker(opts.frame_stack)
+        self._lidar = (
+            LidarSensor(race.core, opts.lidar_config()) if opts.observation in LIDAR_KINDS else None
+        )
         self._overtakes = dict.fromkeys(self.possible_agents, 0)
         self.np_random, _ = seeding.np_random(None)
         self._map: Any = None
@@ -158,12 +169,18 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
     def _observe(self, i: int, fresh: bool) -> Any:
         core = self._require_core()
         out: dict[str, Any] = {}
-        if self.observation_kind in ("camera", "both"):
+        if self.observation_kind in CAMERA_KINDS:
             frame = core.camera_image(i)
             out["camera"] = self._stack.reset(i, frame) if fresh else self._stack.push(i, frame)
         if self.observation_kind in ("state", "both"):
             out["state"] = state_observation(core, i, self.spec_options.opponent_features)
-        return out if self.observation_kind == "both" else out[self.observation_kind]
+        if self._lidar is not None:
+            if fresh and i == 0:
+                self._lidar.reset(core)
+            out["lidar"] = self._lidar.observe(core, i, self.np_random)
+        if self.observation_kind in ("both", "camera_lidar"):
+            return out
+        return out[self.observation_kind]
 
     def _info(self, i: int) -> dict[str, Any]:
         core = self._require_core()

@@ -10,10 +10,15 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from racing.errors import RacingError
+from racing.race.core import RaceCore
 from racing.sensing.camera_config import CameraConfig
 from racing.sensing.features import CAR_FEATURE_DIM, FEATURE_BOUND
+from racing.sensing.lidar import Lidar, LidarConfig, rectangle_segments
 
-ObservationKind = Literal["camera", "state", "both"]
+ObservationKind = Literal["camera", "state", "both", "lidar", "camera_lidar"]
+#: The kinds that show the camera / the lidar.
+CAMERA_KINDS = ("camera", "both", "camera_lidar")
+LIDAR_KINDS = ("lidar", "camera_lidar")
 
 
 class FrameStacker:
@@ -41,20 +46,71 @@ class FrameStacker:
 
 
 def observation_space_for(
-    kind: ObservationKind, camera: CameraConfig, stack: int, extra_state: int = 0
+    kind: ObservationKind,
+    camera: CameraConfig,
+    stack: int,
+    extra_state: int = 0,
+    lidar: LidarConfig | None = None,
 ) -> spaces.Space[Any]:
-    """The gymnasium space of one car's observation of ``kind`` ("camera", "state" or "both");
-    ``extra_state`` more features follow the car's own in "state" (opponent features)."""
+    """The gymnasium space of one car's observation of ``kind``.
+
+    "camera", "state", "both" (a Dict of camera and state), "lidar" or
+    "camera_lidar" (a Dict of camera and lidar); ``extra_state`` more features
+    follow the car's own in "state" (opponent features).
+    """
     cam = spaces.Box(
         0, 255, shape=(camera.height, camera.width, camera.channels * stack), dtype=np.uint8
     )
     state = spaces.Box(
         -FEATURE_BOUND, FEATURE_BOUND, shape=(CAR_FEATURE_DIM + extra_state,), dtype=np.float32
     )
+    cfg = lidar or LidarConfig()
+    low, high = cfg.low_high
+    scan = spaces.Box(low, high, shape=(cfg.size,), dtype=np.float32)
     if kind == "camera":
         return cam
     if kind == "state":
         return state
     if kind == "both":
         return spaces.Dict({"camera": cam, "state": state})
-    raise RacingError(f"observation must be 'camera', 'state' or 'both', got {kind!r}")
+    if kind == "lidar":
+        return scan
+    if kind == "camera_lidar":
+        return spaces.Dict({"camera": cam, "lidar": scan})
+    raise RacingError(
+        f"observation must be 'camera', 'state', 'both', 'lidar' or 'camera_lidar', got {kind!r}"
+    )
+
+
+class LidarSensor:
+    """Each car's lidar in a race: the track's borders, the boxes and the other cars racing.
+
+    Boxes stay put during an episode, so their sides are read from the world once
+    per :meth:`reset`; cars are read every step (a parked or finished car is
+    gone from the road, as in the camera).
+    """
+
+    def __init__(self, core: RaceCore, config: LidarConfig) -> None:
+        self.lidar = Lidar(core.track, config)
+        self._boxes: list[tuple[float, float, float, float]] = []
+
+    def reset(self, core: RaceCore) -> None:
+        """Read the boxes of the new episode."""
+        world = core.world
+        self._boxes = [
+            side
+            for b in range(len(world.box_ids))
+            for side in rectangle_segments(*world.box_pose(b), *world.box_sizes[b])
+        ]
+
+    def observe(self, core: RaceCore, index: int, rng: np.random.Generator) -> NDArray[np.float32]:
+        """Car ``index``'s lidar output now (noise from ``rng``)."""
+        car = core.config.world.car
+        sides = list(self._boxes)
+        for j in range(core.config.num_cars):
+            if j != index and core.trackers[j].active:
+                other = core.world.car_state(j)
+                sides += rectangle_segments(other.x, other.y, other.yaw, car.length, car.width)
+        me = core.world.car_state(index)
+        extra = np.array(sides, dtype=np.float64).reshape(-1, 4)
+        return self.lidar.observe(me.x, me.y, me.yaw, extra, rng)

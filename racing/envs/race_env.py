@@ -12,7 +12,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS
-from racing.envs.observations import FrameStacker, ObservationKind, observation_space_for
+from racing.envs.observations import (
+    CAMERA_KINDS,
+    LIDAR_KINDS,
+    FrameStacker,
+    LidarSensor,
+    ObservationKind,
+    observation_space_for,
+)
 from racing.envs.opponent_features import PER_CAR, state_observation
 from racing.envs.spec import RaceSpec, build_race
 from racing.errors import RacingError
@@ -46,6 +53,9 @@ class RaceEnv(gym.Env[Any, Any]):
     grayscale by default (see :class:`~racing.sensing.camera_config.CameraConfig`: resolution, RGB,
     stereo). ``"state"``: the privileged float32 vector of
     :data:`~racing.sensing.features.CAR_FEATURE_NAMES`. ``"both"``: a Dict of the two.
+    ``"lidar"``: float32 lidar readings (:mod:`racing.sensing.lidar`, ``lidar={...}``:
+    DeepRacer's 64 beams over +-150 degrees by default, or its sector outputs);
+    ``"camera_lidar"``: a Dict of camera and lidar (DeepRacer's camera + LIDAR sensors).
 
     ## Rewards
 
@@ -122,6 +132,7 @@ class RaceEnv(gym.Env[Any, Any]):
             opts.camera_config(),
             opts.frame_stack,
             PER_CAR * opts.opponent_features,
+            opts.lidar_config(),
         )
         self.reward_spec = make_reward_spec(opts.reward)
         race = build_race(opts, [self.reward_spec])
@@ -130,6 +141,9 @@ class RaceEnv(gym.Env[Any, Any]):
         self.action_space = self.action_map.space
         self.core: RaceCore | None = race.core
         self._stack = FrameStacker(opts.frame_stack)
+        self._lidar = (
+            LidarSensor(race.core, opts.lidar_config()) if opts.observation in LIDAR_KINDS else None
+        )
         self._chase: BulletCamera | None = None
 
     @property
@@ -141,12 +155,16 @@ class RaceEnv(gym.Env[Any, Any]):
     def _observe(self, fresh: bool) -> Any:
         core = self._require_core()
         obs: dict[str, Any] = {}
-        if self.observation_kind in ("camera", "both"):
+        if self.observation_kind in CAMERA_KINDS:
             frame = core.camera_image(0)
             obs["camera"] = self._stack.reset(0, frame) if fresh else self._stack.push(0, frame)
         if self.observation_kind in ("state", "both"):
             obs["state"] = state_observation(core, 0, self.spec_options.opponent_features)
-        if self.observation_kind == "both":
+        if self._lidar is not None:
+            if fresh:
+                self._lidar.reset(core)
+            obs["lidar"] = self._lidar.observe(core, 0, self.np_random)
+        if self.observation_kind in ("both", "camera_lidar"):
             return obs
         return obs[self.observation_kind]
 

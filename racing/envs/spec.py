@@ -21,12 +21,13 @@ from typing import Any, Self
 
 from racing.drivers.bots import make_bot
 from racing.envs.actions import ActionMap
-from racing.envs.observations import ObservationKind
+from racing.envs.observations import CAMERA_KINDS, ObservationKind
 from racing.errors import RacingError, dataclass_options
 from racing.race.core import CoreConfig, RaceCore
 from racing.race.view import Driver
 from racing.rewards.terms import RewardSpec
 from racing.sensing.camera_config import CameraConfig
+from racing.sensing.lidar import LidarConfig
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import Track, get_track
 from racing.sim.world import WorldConfig
@@ -52,6 +53,9 @@ class RaceSpec:
     :class:`~racing.drivers.bots.LaneBotConfig` fields, or policy bots).
     ``opponent_features``: the k nearest other cars appended to the state
     observation (:mod:`racing.envs.opponent_features`; 0: none).
+    ``lidar``: a :class:`~racing.sensing.lidar.LidarConfig` or a dict of its
+    fields (DeepRacer's LIDAR, SECTOR_LIDAR or DISCRETIZED_SECTOR_LIDAR; defaults
+    are DeepRacer's), read with ``observation="lidar"`` or ``"camera_lidar"``.
     """
 
     track: str | Path | Track = "reinvent2018"
@@ -69,6 +73,7 @@ class RaceSpec:
     obstacles: ObstacleConfig | dict[str, Any] | int | None = None
     bots: Sequence[Any] | None = None
     opponent_features: int = 0
+    lidar: LidarConfig | dict[str, Any] | None = None
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> Self:
@@ -91,6 +96,14 @@ class RaceSpec:
         if isinstance(self.camera, CameraConfig):
             return self.camera
         return CameraConfig(**self.camera)
+
+    def lidar_config(self) -> LidarConfig:
+        """The lidar option as a config (DeepRacer's defaults when unset)."""
+        if self.lidar is None:
+            return LidarConfig()
+        if isinstance(self.lidar, LidarConfig):
+            return self.lidar
+        return LidarConfig(**dataclass_options(LidarConfig, self.lidar, "lidar"))
 
     def obstacle_config(self) -> ObstacleConfig | None:
         """The obstacles option as a config (None: no boxes)."""
@@ -173,7 +186,7 @@ def build_race(spec: RaceSpec, rewards: Sequence[RewardSpec]) -> BuiltRace:
     world = spec.world_config()
     action_map = ActionMap(spec.action_space, tuple(spec.speed_range), world.car)  # type: ignore[arg-type]
     bots = [make_bot(b, action_map) for b in (spec.bots or [])]
-    needs_camera = spec.observation in ("camera", "both") or any(
+    needs_camera = spec.observation in CAMERA_KINDS or any(
         getattr(b, "observation", "") == "camera" for b in bots
     )
     config = CoreConfig(

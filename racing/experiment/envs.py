@@ -28,7 +28,7 @@ def env_spec(
     """(stage, env options) for a resolved config.
 
     ``evaluation`` applies the ``[eval]`` limits, ``video`` adds the on-car camera
-    (observation "both") for the video inset, ``bots`` replaces the opponents.
+    (observation "both", or "camera_lidar" for a lidar policy) for the video inset, ``bots`` replaces the opponents.
     Whether the stage is built as a Gymnasium or a PettingZoo env is the
     learner's choice (:func:`build_env`).
     """
@@ -40,6 +40,8 @@ def env_spec(
         opts["random_start"] = config["eval"]["random_start"]
     if video and opts["observation"] == "state":
         opts["observation"] = "both"
+    if video and opts["observation"] == "lidar":
+        opts["observation"] = "camera_lidar"
     if bots is not None:
         opts["bots"] = bots
     return stage, opts

@@ -10,7 +10,7 @@ below)::
 
     [env]                             # keyword arguments of racing.make_env
     track = "reinvent2018"
-    observation = "state"             # camera | state | both
+    observation = "state"             # camera | state | both | lidar | camera_lidar
     reward = "terms"                  # a built-in name, a reward .py file, or [env.reward] weights
     obstacles = { placement = "explicit", positions = [[25.0, "inner"], [60.0, "outer"]] }
 
@@ -63,6 +63,7 @@ from racing.experiment.schema import (
 )
 from racing.rewards.terms import BUILTIN_FUNCTIONS, TERM_NAMES
 from racing.sensing.camera_config import CameraConfig
+from racing.sensing.lidar import LidarConfig
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import shipped_track_names
 
@@ -116,6 +117,7 @@ _ENV_VALUE_SPECS: dict[str, Spec] = {
     "speed_range": ListOf(Scalar(float), 2),
     "reward": AnyOf(Scalar(str), _REWARD_WEIGHTS),
     "camera": dataclass_table(CameraConfig),
+    "lidar": dataclass_table(LidarConfig),
     "obstacles": AnyOf(Scalar(int), dataclass_table(ObstacleConfig)),
     "bots": ListOf(dataclass_table(LaneBotConfig)),
     "start_slots": ListOf(Scalar(int)),
@@ -380,6 +382,7 @@ def check_config(config: dict[str, Any], path: Path) -> None:
     checks: list[tuple[str, Any]] = [
         ("learner", lambda: entry.make_config(_learner_fields(config["learner"]), config["seed"])),
         ("env.camera", lambda: CameraConfig(**_tuples(env.get("camera", {})))),
+        ("env.lidar", lambda: LidarConfig(**_tuples(env.get("lidar", {})))),
     ]
     if isinstance(env.get("obstacles"), Mapping):
         checks.append(("env.obstacles", lambda: ObstacleConfig(**_tuples(env["obstacles"]))))
