@@ -311,13 +311,21 @@ def eval_scalars(result: EvalResult, agents: Sequence[str] | None = None) -> dic
     return out
 
 
-def eval_score(result: EvalResult) -> tuple[float, float, float]:
-    """How good an evaluation is, for keeping the best checkpoint: the weakest car's
-    completion %, then its lap rate, then the fastest mean lap (higher is better)."""
+def eval_score(result: EvalResult) -> tuple[float, float, float, float]:
+    """How good an evaluation is, for keeping the best checkpoint (higher is better).
+
+    One learner racing bots (stage 2): its win rate first, then completion %, lap
+    rate and the fastest mean lap; by completion first, a checkpoint that trails the
+    bots round the lap without a crash beat one that overtakes and wins (measured:
+    100% completion and 50% wins in training, 20% wins over 20 races). Otherwise
+    the weakest car's completion %, then its lap rate, then the fastest mean lap.
+    """
     summary = result.summary()
     weakest = min(summary.values(), key=lambda r: r["completion_pct"] or 0.0)
     lap = weakest["lap_time_s"]
+    win = float(weakest.get("win_rate_pct") or 0.0) if result.race and len(summary) == 1 else 0.0
     return (
+        win,
         float(weakest["completion_pct"] or 0.0),
         float(weakest["laps_completed_pct"] or 0.0),
         -float(lap) if lap is not None else -math.inf,

@@ -21,6 +21,7 @@ SHIPPED = [
     "stage2_fixed_opponent",
     "stage3_multicar_maddpg",
     "stage3_multicar_robust",
+    "stage2_camera",
     "stage3_camera",
     "stage3_camera_mappo",
     "stage3_robust_camera",
