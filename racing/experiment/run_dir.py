@@ -118,11 +118,9 @@ class CsvLog:
 
 
 def tensorboard_writer(root: Path) -> Any:
-    """A TensorBoard SummaryWriter, or None when TensorBoard is not installed."""
-    try:
-        from torch.utils.tensorboard import SummaryWriter
-    except ImportError:
-        return None
+    """The run's TensorBoard SummaryWriter (``tensorboard`` is a dependency: always on)."""
+    from torch.utils.tensorboard import SummaryWriter
+
     return SummaryWriter(str(root / "tensorboard"))
 
 

@@ -8,7 +8,7 @@ A run directory (``runs/<name>`` by default) holds::
     checkpoints/best.pt    the policy of the best evaluation so far (`race eval RUN --best`)
     learning_curve.png     training return / completion % and evaluation completion %
     run.json               status (finished | interrupted), steps, wall-clock, last evaluation
-    tensorboard/           only when TensorBoard is installed
+    tensorboard/           TensorBoard event files (tensorboard --logdir runs/)
 
 :func:`train_run` drives :func:`robust_marl.common.training.train` with a progress
 bar, periodic evaluation and checkpoints. SIGINT or SIGTERM ends the current

@@ -108,6 +108,8 @@ def test_train_runs_end_to_end_for_every_preset(preset: str, tmp_path: Path) -> 
     assert any(r["eval/completion_pct"] for r in rows)
     assert load_checkpoint(out / "checkpoints" / "last.pt")["state"]["global_step"] == total
     assert cv2.imread(str(out / "learning_curve.png")) is not None
+    # TensorBoard is a dependency, so every run logs to it.
+    assert list((out / "tensorboard").glob("events.out.tfevents.*"))
     # The best evaluation's policy is kept beside the last checkpoint, without replay.
     best = load_checkpoint(out / "checkpoints" / "best.pt")
     assert best["state"]["global_step"] == status["best_eval_step"] >= 0
