@@ -1,6 +1,6 @@
 """``race``: train, evaluate and watch racing policies from presets.
 
-Sub-commands: ``train``, ``eval``, ``presets``, ``tracks``. Every bad input
+Sub-commands: ``train``, ``eval``, ``export``, ``presets``, ``tracks``. Every bad input
 (unknown preset key, wrong type, missing file, corrupt checkpoint, ...) ends
 with one ``race: error: ...`` line on stderr and exit code 2; a stop by
 SIGINT/SIGTERM saves a checkpoint and exits with 128 + the signal number.
@@ -28,6 +28,7 @@ examples:
   race eval runs/demo --episodes 5 --video demo.mp4
   race eval runs/stage2_fixed_opponent --opponent bot:1.5 --opponent bot:2.0
   race tracks Tokyo_Training_track --preview tokyo.png
+  race export runs/demo --onnx actor.onnx         the actor as ONNX, for a car
 """
 
 
@@ -106,6 +107,20 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--threads", type=int, default=1, help="torch and OpenCV threads (default 1)")
 
     sub.add_parser("presets", help="list the shipped presets")
+    x = sub.add_parser(
+        "export",
+        help="export a run's actor as an ONNX graph (for a car)",
+        description="Write the run's deterministic actor as ONNX: inputs are the observation\n"
+        "as the env gives it (uint8 camera frames are scaled inside), outputs the env\n"
+        "action and the physical (steering deg, speed m/s) command; the file's metadata\n"
+        "documents the inputs, their preprocessing, the camera / lidar settings and the run.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    x.add_argument("run", metavar="RUN|CKPT", help="run directory or checkpoint file")
+    x.add_argument("--onnx", type=Path, required=True, metavar="OUT.onnx", help="file to write")
+    x.add_argument("--best", action="store_true", help="the best evaluated checkpoint")
+    x.add_argument("--agent", help="which car's actor (multi-agent runs; default the first)")
+
     tr = sub.add_parser(
         "tracks",
         help="list the shipped tracks (the project's and DeepRacer's); draw any of them",
@@ -367,7 +382,24 @@ def _track_mosaic(tracks: list[Any]) -> Any:
     return np.concatenate(rows, axis=0)
 
 
-COMMANDS = {"train": cmd_train, "eval": cmd_eval, "presets": cmd_presets, "tracks": cmd_tracks}
+def cmd_export(args: argparse.Namespace) -> int:
+    """``race export``: the run's actor as ONNX."""
+    from racing.experiment.export import export_onnx
+
+    meta = export_onnx(args.run, args.onnx, best=args.best, agent=args.agent)
+    shapes = ", ".join(f"{i['name']} {i['dtype']} {tuple(i['shape'])}" for i in meta["inputs"])
+    print(f"onnx: {args.onnx} ({meta['learner']}, {meta['agent']}, step {meta['global_step']:,})")
+    print(f"  inputs: {shapes}; outputs: action (N, 2), command (N, 2: steering deg, speed m/s)")
+    return 0
+
+
+COMMANDS = {
+    "train": cmd_train,
+    "eval": cmd_eval,
+    "export": cmd_export,
+    "presets": cmd_presets,
+    "tracks": cmd_tracks,
+}
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,211 @@
+"""``race export RUN --onnx actor.onnx``: a trained actor as an ONNX graph, the path a model takes to a car.
+
+The graph takes the observation exactly as the env gives it (one input per key
+of a ``Dict`` observation, sorted; a leading batch axis of any size) and does
+all the preprocessing itself: a camera frame goes in as ``uint8`` (N, H, W, C)
+and is scaled to [0, 1] inside; the state vector and lidar go in as the
+float32 the env returns. It gives two outputs: ``action``, the env action
+(what ``env.step`` takes: the deterministic, mean action in [-1, 1]), and
+``command``, the physical (steering degrees, + = left; speed m/s) the env
+turns it into. The file's metadata (``metadata_props``) says all of this, plus
+the observation kind, each input's shape and meaning, the state feature names,
+the camera and lidar settings, the track, the learner and its training step,
+so that a reader on the car needs nothing but the file.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from torch import nn
+
+from racing.errors import RacingError
+from racing.sensing.features import CAR_FEATURE_NAMES
+
+
+class _ExportedActor(nn.Module):
+    """The actor with its action scaling: inputs -> (env action, physical command)."""
+
+    a_low: torch.Tensor
+    a_high: torch.Tensor
+    c_low: torch.Tensor
+    c_high: torch.Tensor
+
+    def __init__(
+        self,
+        actor: nn.Module,
+        keys: list[str] | None,
+        action_low: np.ndarray,
+        action_high: np.ndarray,
+        command_low: np.ndarray,
+        command_high: np.ndarray,
+    ) -> None:
+        super().__init__()
+        self.actor = actor
+        self.keys = keys
+        for name, value in (
+            ("a_low", action_low),
+            ("a_high", action_high),
+            ("c_low", command_low),
+            ("c_high", command_high),
+        ):
+            self.register_buffer(name, torch.as_tensor(np.asarray(value, dtype=np.float32)))
+
+    def forward(self, *inputs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Env action and physical command for a batch of observations."""
+        obs: Any = dict(zip(self.keys, inputs, strict=True)) if self.keys else inputs[0]
+        unit = torch.clamp(self.actor(obs), -1.0, 1.0)
+        action = self.a_low + (unit + 1.0) * 0.5 * (self.a_high - self.a_low)
+        a = torch.clamp(action, -1.0, 1.0)
+        command = self.c_low + (a + 1.0) * 0.5 * (self.c_high - self.c_low)
+        return action, command
+
+
+class _PPOMean(nn.Module):
+    """PPO's deterministic action: the policy head's mean on the policy encoder."""
+
+    def __init__(self, net: Any) -> None:
+        super().__init__()
+        self.net = net
+
+    def forward(self, obs: Any) -> torch.Tensor:
+        out: torch.Tensor = self.net.mean_action(obs)
+        return out
+
+
+def _actor_of(learner: Any, agent: str | None) -> tuple[nn.Module, Any, Any, str]:
+    """(actor module, its observation space, its action scaler, the agent name) of a learner."""
+    if hasattr(learner, "net") and hasattr(learner.net, "mean_action"):
+        return _PPOMean(learner.net), learner.obs_space, learner.scaler, "car_0"
+    actors = getattr(learner, "actors", None)
+    if isinstance(actors, nn.ModuleDict | dict):
+        name = agent or sorted(actors)[0]
+        if name not in actors:
+            raise RacingError(f"--agent {name!r}: the run's agents are {sorted(actors)}")
+        return actors[name], learner.obs_spaces[name], learner.scalers[name], name
+    raise RacingError(
+        f"export: {type(learner).__name__} has no deterministic actor to export "
+        "(PPO, MADDPG and robust MADDPG runs can be exported)"
+    )
+
+
+def _input_specs(space: spaces.Space[Any], config: dict[str, Any]) -> list[dict[str, Any]]:
+    """Name, dtype, shape and meaning of each graph input, in input order."""
+    parts = (
+        sorted(space.spaces.items())
+        if isinstance(space, spaces.Dict)
+        else [(str(config["env"]["observation"]), space)]
+    )
+    meaning = {
+        "camera": "on-car camera frames as the env gives them: uint8 (N, H, W, C), C = "
+        "channels x frame_stack; scaled to [0, 1] inside the graph",
+        "state": "float32 state vector, features in the order of 'state_features' "
+        "(then the opponent features, if any)",
+        "lidar": "float32 lidar output as the env gives it (see 'lidar')",
+    }
+    out = []
+    for key, sub in parts:
+        assert isinstance(sub, spaces.Box)
+        out.append(
+            {
+                "name": key,
+                "dtype": str(sub.dtype),
+                "shape": ["N", *(int(d) for d in sub.shape)],
+                "meaning": meaning.get(key, "the observation as the env gives it"),
+            }
+        )
+    return out
+
+
+def export_onnx(
+    run: str | Path, out: str | Path, *, best: bool = False, agent: str | None = None
+) -> dict[str, Any]:
+    """Write a run's actor to ``out`` (ONNX) and return the metadata written into it."""
+    import onnx
+
+    from racing.experiment.envs import make_eval_env
+    from racing.experiment.learners import restore_learner
+    from racing.experiment.presets import load_preset
+    from racing.experiment.run_dir import find_run
+
+    cfg_path, ckpt = find_run(run, best=best)
+    config = load_preset(cfg_path)
+    env = make_eval_env(config)
+    try:
+        learner = restore_learner(config, ckpt, env)
+        base = getattr(env, "unwrapped", env)
+        amap = base.action_map
+        lidar = base.spec_options.lidar_config()
+        camera = base.spec_options.camera_config()
+    finally:
+        env.close()
+    if getattr(amap, "table", None) is not None:
+        raise RacingError("export: discrete action spaces are not exported (continuous only)")
+    actor, obs_space, scaler, name = _actor_of(learner, agent)
+    inputs = _input_specs(obs_space, config)
+    keys = [i["name"] for i in inputs] if isinstance(obs_space, spaces.Dict) else None
+    module = _ExportedActor(actor, keys, scaler.low, scaler.high, amap.low, amap.high).eval()
+    dummy = []
+    for spec in inputs:
+        shape = [1, *spec["shape"][1:]]
+        dummy.append(
+            torch.zeros(shape, dtype=torch.uint8 if spec["dtype"] == "uint8" else torch.float32)
+        )
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    names = [i["name"] for i in inputs]
+    with torch.no_grad(), warnings.catch_warnings():
+        # The TorchScript exporter is deprecated in favour of torch.export's, which needs
+        # onnxscript; for these small feed-forward actors both give the same graph.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        torch.onnx.export(
+            module,
+            tuple(dummy),
+            str(out),
+            input_names=names,
+            output_names=["action", "command"],
+            dynamic_axes={n: {0: "N"} for n in [*names, "action", "command"]},
+            opset_version=17,
+            dynamo=False,  # the TorchScript exporter: no onnxscript needed
+        )
+    meta = {
+        "format": "racing-robust-marl actor v1",
+        "observation": str(config["env"]["observation"]),
+        "inputs": inputs,
+        "outputs": [
+            {"name": "action", "meaning": "env action (N, 2) in [-1, 1]: what env.step takes"},
+            {
+                "name": "command",
+                "meaning": "physical command (N, 2): steering degrees (+ = left), speed m/s",
+            },
+        ],
+        "command_low": [float(v) for v in amap.low],
+        "command_high": [float(v) for v in amap.high],
+        "state_features": list(CAR_FEATURE_NAMES),
+        "camera": dataclasses.asdict(camera),
+        "lidar": dataclasses.asdict(lidar),
+        "frame_stack": int(config["env"].get("frame_stack", 1)),
+        "track": str(config["env"]["track"]),
+        "learner": str(config["learner"]["name"]),
+        "agent": name,
+        "global_step": int(getattr(learner, "global_step", 0)),
+        "checkpoint": str(ckpt),
+    }
+    model = onnx.load(str(out))
+    model.doc_string = __doc__ or ""
+    for key, value in meta.items():
+        entry = model.metadata_props.add()
+        entry.key = key
+        entry.value = value if isinstance(value, str) else json.dumps(value)
+    onnx.save(model, str(out))
+    return meta
+
+
+__all__ = ["export_onnx"]
