@@ -14,6 +14,7 @@ from pettingzoo import ParallelEnv
 from racing.envs.observations import (
     CAMERA_KINDS,
     LIDAR_KINDS,
+    CameraPerturber,
     FrameStacker,
     LidarSensor,
     ObservationKind,
@@ -136,6 +137,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
         self._lidar = (
             LidarSensor(race.core, opts.lidar_config()) if opts.observation in LIDAR_KINDS else None
         )
+        self._perturb = CameraPerturber(opts.randomization_config(), opts.camera_config().fov_h)
         self._overtakes = dict.fromkeys(self.possible_agents, 0)
         self.np_random, _ = seeding.np_random(None)
         self._map: Any = None
@@ -170,7 +172,7 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
         core = self._require_core()
         out: dict[str, Any] = {}
         if self.observation_kind in CAMERA_KINDS:
-            frame = core.camera_image(i)
+            frame = self._perturb(i, core.camera_image(i), fresh, self.np_random)
             out["camera"] = self._stack.reset(i, frame) if fresh else self._stack.push(i, frame)
         if self.observation_kind in ("state", "both"):
             out["state"] = state_observation(core, i, self.spec_options.opponent_features)

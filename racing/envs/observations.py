@@ -14,11 +14,32 @@ from racing.race.core import RaceCore
 from racing.sensing.camera_config import CameraConfig
 from racing.sensing.features import CAR_FEATURE_DIM, FEATURE_BOUND
 from racing.sensing.lidar import Lidar, LidarConfig, rectangle_segments
+from racing.sensing.randomization import ImageRandomization, ImageRandomizer
 
 ObservationKind = Literal["camera", "state", "both", "lidar", "camera_lidar"]
 #: The kinds that show the camera / the lidar.
 CAMERA_KINDS = ("camera", "both", "camera_lidar")
 LIDAR_KINDS = ("lidar", "camera_lidar")
+
+
+class CameraPerturber:
+    """Per-car image randomisation between the renderer and the frame stacker."""
+
+    def __init__(self, config: ImageRandomization | None, fov_h: float) -> None:
+        self.config = config
+        self.fov_h = fov_h
+        self._cars: dict[int, ImageRandomizer] = {}
+
+    def __call__(
+        self, car: int, frame: NDArray[np.uint8], fresh: bool, rng: np.random.Generator
+    ) -> NDArray[np.uint8]:
+        if self.config is None:
+            return frame
+        if car not in self._cars:
+            self._cars[car] = ImageRandomizer(self.config, self.fov_h)
+        if fresh:
+            self._cars[car].new_episode(rng)
+        return self._cars[car].apply(frame, rng)
 
 
 class FrameStacker:

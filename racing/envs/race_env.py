@@ -15,6 +15,7 @@ from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS
 from racing.envs.observations import (
     CAMERA_KINDS,
     LIDAR_KINDS,
+    CameraPerturber,
     FrameStacker,
     LidarSensor,
     ObservationKind,
@@ -144,6 +145,7 @@ class RaceEnv(gym.Env[Any, Any]):
         self._lidar = (
             LidarSensor(race.core, opts.lidar_config()) if opts.observation in LIDAR_KINDS else None
         )
+        self._perturb = CameraPerturber(opts.randomization_config(), opts.camera_config().fov_h)
         self._chase: BulletCamera | None = None
 
     @property
@@ -156,7 +158,7 @@ class RaceEnv(gym.Env[Any, Any]):
         core = self._require_core()
         obs: dict[str, Any] = {}
         if self.observation_kind in CAMERA_KINDS:
-            frame = core.camera_image(0)
+            frame = self._perturb(0, core.camera_image(0), fresh, self.np_random)
             obs["camera"] = self._stack.reset(0, frame) if fresh else self._stack.push(0, frame)
         if self.observation_kind in ("state", "both"):
             obs["state"] = state_observation(core, 0, self.spec_options.opponent_features)

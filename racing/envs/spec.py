@@ -28,6 +28,7 @@ from racing.race.view import Driver
 from racing.rewards.terms import RewardSpec
 from racing.sensing.camera_config import CameraConfig
 from racing.sensing.lidar import LidarConfig
+from racing.sensing.randomization import ImageRandomization
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import Track, get_track
 from racing.sim.world import WorldConfig
@@ -56,6 +57,9 @@ class RaceSpec:
     ``lidar``: a :class:`~racing.sensing.lidar.LidarConfig` or a dict of its
     fields (DeepRacer's LIDAR, SECTOR_LIDAR or DISCRETIZED_SECTOR_LIDAR; defaults
     are DeepRacer's), read with ``observation="lidar"`` or ``"camera_lidar"``.
+    ``image_randomization``: camera perturbations for sim-to-real (an
+    :class:`~racing.sensing.randomization.ImageRandomization` or a dict of its
+    fields; None: clean frames), drawn from the env's seeded generator.
     """
 
     track: str | Path | Track = "reinvent2018"
@@ -74,6 +78,7 @@ class RaceSpec:
     bots: Sequence[Any] | None = None
     opponent_features: int = 0
     lidar: LidarConfig | dict[str, Any] | None = None
+    image_randomization: ImageRandomization | dict[str, Any] | None = None
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> Self:
@@ -104,6 +109,20 @@ class RaceSpec:
         if isinstance(self.lidar, LidarConfig):
             return self.lidar
         return LidarConfig(**dataclass_options(LidarConfig, self.lidar, "lidar"))
+
+    def randomization_config(self) -> ImageRandomization | None:
+        """The image randomisation as a config (None: off)."""
+        value = self.image_randomization
+        if value is None or isinstance(value, ImageRandomization):
+            return value if value is None or value.active else None
+        valid = set(ImageRandomization.__dataclass_fields__)
+        unknown = sorted(set(value) - valid)
+        if unknown:
+            raise RacingError(
+                f"unknown image_randomization option(s) {unknown}; valid: {sorted(valid)}"
+            )
+        config = ImageRandomization(**value)
+        return config if config.active else None
 
     def obstacle_config(self) -> ObstacleConfig | None:
         """The obstacles option as a config (None: no boxes)."""

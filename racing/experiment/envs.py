@@ -27,8 +27,9 @@ def env_spec(
 ) -> tuple[str, dict[str, Any]]:
     """(stage, env options) for a resolved config.
 
-    ``evaluation`` applies the ``[eval]`` limits, ``video`` adds the on-car camera
-    (observation "both", or "camera_lidar" for a lidar policy) for the video inset, ``bots`` replaces the opponents.
+    ``evaluation`` applies the ``[eval]`` limits (and drops the image randomisation),
+    ``video`` adds the on-car camera (observation "both", or "camera_lidar" for a
+    lidar policy) for the video inset, ``bots`` replaces the opponents.
     Whether the stage is built as a Gymnasium or a PettingZoo env is the
     learner's choice (:func:`build_env`).
     """
@@ -36,6 +37,8 @@ def env_spec(
     opts: dict[str, Any] = {k: v for k, v in config["env"].items() if k not in RUN_ENV_KEYS}
     opts["speed_range"] = tuple(opts["speed_range"])
     if evaluation:
+        # Image randomisation is a training-time augmentation: evaluations see clean frames.
+        opts.pop("image_randomization", None)
         opts["max_steps"] = config["eval"]["max_steps"]
         opts["random_start"] = config["eval"]["random_start"]
     if video and opts["observation"] == "state":
@@ -56,10 +59,21 @@ def build_env(config: Mapping[str, Any], stage: str, opts: dict[str, Any]) -> An
     return make_env(stage, **opts)
 
 
+def privileged_key(config: Mapping[str, Any]) -> str:
+    """The observation key only the learner's value function reads ("" if none)."""
+    return str(config["learner"].get("critic_obs", "") or "")
+
+
 def make_train_env(config: Mapping[str, Any], sink: list[dict[str, float]]) -> Any:
-    """The training env: a vector env of ``num_envs`` copies, or one ParallelEnv."""
+    """The training env: a vector env of ``num_envs`` copies, or one ParallelEnv.
+
+    A learner whose value function reads the privileged state (``learner.critic_obs``)
+    trains on observation "both" (camera for the policy, state + box features for
+    the critic); its evaluation envs give the camera alone."""
     entry = LEARNERS[config["learner"]["name"]]
     stage, opts = env_spec(config)
+    if privileged_key(config) == "state" and opts["observation"] == "camera":
+        opts["observation"] = "both"
     if entry.multi_agent:
         with quiet_native_output():
             env = build_env(config, stage, opts)
@@ -94,4 +108,6 @@ def make_eval_env(
 def with_object_features(config: Mapping[str, Any], env: RaceEnv) -> Any:
     """``env`` wrapped with :class:`ObjectFeatures` when the preset asks for them."""
     k = int(config["env"].get("object_features", 0))
-    return ObjectFeatures(env, k) if k > 0 else env
+    # A camera-only env (a privileged-critic run acting) has no state to extend.
+    sees_state = env.observation_kind in ("state", "both")
+    return ObjectFeatures(env, k) if k > 0 and sees_state else env

@@ -64,6 +64,7 @@ from racing.experiment.schema import (
 from racing.rewards.terms import BUILTIN_FUNCTIONS, TERM_NAMES
 from racing.sensing.camera_config import CameraConfig
 from racing.sensing.lidar import LidarConfig
+from racing.sensing.randomization import ImageRandomization
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import shipped_track_names
 
@@ -120,6 +121,7 @@ _ENV_VALUE_SPECS: dict[str, Spec] = {
     "lidar": dataclass_table(LidarConfig),
     "obstacles": AnyOf(Scalar(int), dataclass_table(ObstacleConfig)),
     "bots": ListOf(dataclass_table(LaneBotConfig)),
+    "image_randomization": dataclass_table(ImageRandomization),
     "start_slots": ListOf(Scalar(int)),
 }
 #: The [env] table: every field of MultiCarSpec (RaceSpec plus the grid), typed from
@@ -346,12 +348,25 @@ def check_config(config: dict[str, Any], path: Path) -> None:
             "use stage 'object_avoidance' or 'fixed_opponent'"
         )
     entry = LEARNERS[config["learner"]["name"]]
+    # A camera policy with a privileged value function gets the features in its critic.
+    critic_state = config["learner"].get("critic_obs", "") == "state"
     if env.get("object_features", 0) and (
-        entry.multi_agent or env["observation"] == "camera" or env["object_features"] < 0
+        entry.multi_agent
+        or (env["observation"] == "camera" and not critic_state)
+        or env["object_features"] < 0
     ):
         raise PresetError(
             f"{src}: env.object_features needs a single-car learner on 'state' or 'both' "
-            "observations and a count >= 0"
+            "observations (or a camera one with learner.critic_obs = 'state') and a count >= 0"
+        )
+    if config["learner"].get("critic_obs", "") not in ("", "state"):
+        raise PresetError(
+            f"{src}: learner.critic_obs must be '' or 'state', got {config['learner']['critic_obs']!r}"
+        )
+    if critic_state and env["observation"] != "camera":
+        raise PresetError(
+            f"{src}: learner.critic_obs = 'state' is for env.observation = 'camera' "
+            f"(the policy sees the camera, the value function the state), got {env['observation']!r}"
         )
     if stage == "multicar" and not entry.multi_agent:
         raise PresetError(
@@ -384,6 +399,10 @@ def check_config(config: dict[str, Any], path: Path) -> None:
         ("env.camera", lambda: CameraConfig(**_tuples(env.get("camera", {})))),
         ("env.lidar", lambda: LidarConfig(**_tuples(env.get("lidar", {})))),
     ]
+    if isinstance(env.get("image_randomization"), Mapping):
+        checks.append(
+            ("env.image_randomization", lambda: ImageRandomization(**env["image_randomization"]))
+        )
     if isinstance(env.get("obstacles"), Mapping):
         checks.append(("env.obstacles", lambda: ObstacleConfig(**_tuples(env["obstacles"]))))
     for k, bot in enumerate(env.get("bots", [])):

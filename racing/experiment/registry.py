@@ -22,7 +22,7 @@ from racing.errors import RacingError
 from racing.rewards.terms import TERM_NAMES, make_reward_spec
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.algos.mappo import MAPPO, MAPPOConfig
-from robust_marl.algos.ppo import PPO, PPOConfig
+from robust_marl.algos.ppo import PPO, PPOConfig, space_from_signature
 from robust_marl.common.checkpoint import config_to_dict, load_checkpoint, load_module_state
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
 
@@ -80,6 +80,10 @@ def _restore_ppo(path: PathLike, env: Any) -> PPO:
     cfg = PPOConfig.from_dict(data["config"])
     num_envs = int(data["signature"]["num_envs"])
     obs_space, act_space = env
+    if cfg.critic_obs:
+        # The value function read privileged keys the acting env need not give:
+        # rebuild the training observation space from the checkpoint itself.
+        obs_space = space_from_signature(data["signature"]["obs"])
     learner = PPO(obs_space, act_space, num_envs, cfg)
     learner.load(path)
     return learner

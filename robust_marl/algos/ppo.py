@@ -7,6 +7,15 @@ through the CNN encoder, vectors through an MLP; with
 ``shared_encoder=True`` the policy and value heads share one encoder (cheaper
 for cameras).
 
+Asymmetric actor-critic (``critic_obs``): on a ``Dict`` observation the value
+function may read privileged keys the policy never sees, as in the simulator
+"centralised critic, decentralised actor on the car" recipe: with
+``critic_obs="state"`` the critic encodes ``obs["state"]`` and the policy every
+other key (the camera). The value function is only used while training, so a
+policy trained this way acts from its own keys alone (:meth:`PPO.act` takes
+either the full observation or just the actor's part). Off (``""``, the
+default), both read the whole observation, exactly as before.
+
 Vector envs must auto-reset in ``SAME_STEP`` mode (see
 :func:`make_vector_env`): the final observation of an episode then comes in
 ``info["final_obs"]``, which the learner uses to bootstrap truncated episodes.
@@ -83,6 +92,7 @@ class PPOConfig:
     cnn: CNNSpec = field(default_factory=CNNSpec)
     shared_encoder: bool = False
     init_log_std: float = 0.0
+    critic_obs: str = ""  # a Dict key only the value function reads ("" = off)
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -98,31 +108,94 @@ class PPOConfig:
         return config_from_dict(cls, d)
 
 
+def split_spaces(obs_space: spaces.Space, critic_obs: str) -> tuple[spaces.Space, spaces.Space]:
+    """(the policy's space, the value function's space) for ``critic_obs``.
+
+    Off: both are ``obs_space``. On: the critic reads ``obs_space[critic_obs]``, the
+    policy the remaining keys (the bare space when one key remains)."""
+    if not critic_obs:
+        return obs_space, obs_space
+    if not isinstance(obs_space, spaces.Dict) or critic_obs not in obs_space.spaces:
+        keys = sorted(obs_space.spaces) if isinstance(obs_space, spaces.Dict) else []
+        raise ConfigError(
+            f"PPOConfig.critic_obs={critic_obs!r} needs a Dict observation with that key "
+            f"(got keys {keys})"
+        )
+    rest = {k: s for k, s in obs_space.spaces.items() if k != critic_obs}
+    if not rest:
+        raise ConfigError(f"PPOConfig.critic_obs={critic_obs!r} leaves the policy no observation")
+    actor = next(iter(rest.values())) if len(rest) == 1 else spaces.Dict(rest)
+    return actor, obs_space.spaces[critic_obs]
+
+
+def space_from_signature(sig: Any) -> spaces.Space:
+    """A space with the shapes and dtypes of a :func:`space_signature` (bounds are not
+    recorded: uint8 is 0..255, floats unbounded), to rebuild a learner for acting."""
+    if "shape" not in sig:
+        return spaces.Dict({k: space_from_signature(v) for k, v in sig.items()})
+    dtype = np.dtype(sig["dtype"])
+    shape = tuple(int(n) for n in sig["shape"])
+    if dtype == np.uint8:
+        return spaces.Box(0, 255, shape=shape, dtype=np.uint8)
+    return spaces.Box(-np.inf, np.inf, shape=shape, dtype=dtype.type)
+
+
 class ActorCritic(nn.Module):
-    """Gaussian policy (mean head + free log std) and value head."""
+    """Gaussian policy (mean head + free log std) and value head.
+
+    With ``cfg.critic_obs`` the policy encodes only its own keys and the value
+    function only the privileged key (see the module docstring)."""
 
     def __init__(self, obs_space: spaces.Space, action_dim: int, cfg: PPOConfig) -> None:
         super().__init__()
-        self.pi_encoder = build_encoder(obs_space, cfg.cnn)
-        self.v_encoder = None if cfg.shared_encoder else build_encoder(obs_space, cfg.cnn)
-        width = self.pi_encoder.out_dim
-        self.pi_head = MLP(width, cfg.hidden, action_dim)
-        self.v_head = MLP(width, cfg.hidden, 1)
+        self.critic_key = cfg.critic_obs
+        pi_space, v_space = split_spaces(obs_space, cfg.critic_obs)
+        self.actor_keys: list[str] = []
+        if cfg.critic_obs:
+            assert isinstance(obs_space, spaces.Dict)
+            self.actor_keys = sorted(k for k in obs_space.spaces if k != cfg.critic_obs)
+            if cfg.shared_encoder:
+                raise ConfigError("PPOConfig: shared_encoder cannot be combined with critic_obs")
+        self.pi_encoder = build_encoder(pi_space, cfg.cnn)
+        self.v_encoder = None if cfg.shared_encoder else build_encoder(v_space, cfg.cnn)
+        self.pi_head = MLP(self.pi_encoder.out_dim, cfg.hidden, action_dim)
+        v_width = self.pi_encoder.out_dim if self.v_encoder is None else self.v_encoder.out_dim
+        self.v_head = MLP(v_width, cfg.hidden, 1)
         self.log_std = nn.Parameter(torch.full((action_dim,), float(cfg.init_log_std)))
 
+    def actor_obs(self, obs: ObsTensor) -> ObsTensor:
+        """The policy's part of an observation (all of it unless ``critic_obs``)."""
+        if not self.critic_key or not isinstance(obs, dict):
+            return obs  # already the policy's part (acting from the camera alone)
+        if len(self.actor_keys) == 1:
+            return obs[self.actor_keys[0]]
+        return {k: obs[k] for k in self.actor_keys}
+
+    def critic_obs(self, obs: ObsTensor) -> ObsTensor:
+        if not self.critic_key:
+            return obs
+        assert isinstance(obs, dict)
+        return obs[self.critic_key]
+
     def dist_and_value(self, obs: ObsTensor) -> tuple[torch.distributions.Normal, torch.Tensor]:
-        feat = self.pi_encoder(obs)
-        v_feat = feat if self.v_encoder is None else self.v_encoder(obs)
+        feat = self.pi_encoder(self.actor_obs(obs))
+        v_feat = feat if self.v_encoder is None else self.v_encoder(self.critic_obs(obs))
         mean = self.pi_head(feat)
         dist = torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
         return dist, self.v_head(v_feat).squeeze(-1)
 
+    def dist(self, obs: ObsTensor) -> torch.distributions.Normal:
+        """The policy alone (acting needs no value)."""
+        mean = self.mean_action(obs)
+        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+
     def value(self, obs: ObsTensor) -> torch.Tensor:
-        enc = self.pi_encoder if self.v_encoder is None else self.v_encoder
-        return self.v_head(enc(obs)).squeeze(-1)
+        if self.v_encoder is None:
+            return self.v_head(self.pi_encoder(obs)).squeeze(-1)
+        return self.v_head(self.v_encoder(self.critic_obs(obs))).squeeze(-1)
 
     def mean_action(self, obs: ObsTensor) -> torch.Tensor:
-        return self.pi_head(self.pi_encoder(obs))
+        return self.pi_head(self.pi_encoder(self.actor_obs(obs)))
 
 
 def _index_obs(obs: ObsTensor, idx: torch.Tensor | slice) -> ObsTensor:
@@ -165,6 +238,7 @@ class PPO:
         self.action_space = action_space
         self.num_envs = num_envs
         self.scaler = ActionScaler(action_space)
+        self.actor_space, self.critic_space = split_spaces(obs_space, cfg.critic_obs)
         self.batch_size = cfg.num_steps * num_envs
         if self.batch_size < cfg.num_minibatches:
             raise ConfigError("num_steps * num_envs must be >= num_minibatches")
@@ -205,10 +279,17 @@ class PPO:
     def _tensor(self, obs: Any) -> ObsTensor:
         return obs_to_tensor(self.obs_space, obs)
 
+    def _acting_tensor(self, obs: Any) -> ObsTensor:
+        """A batch to act on: the full observation, or (``critic_obs``) the policy's part."""
+        key = self.config.critic_obs
+        if key and not (isinstance(obs, Mapping) and key in obs):
+            return obs_to_tensor(self.actor_space, obs)
+        return self._tensor(obs)
+
     def act(self, obs: Any, explore: bool = False) -> np.ndarray:
         """Env-scaled action for one (unbatched) observation."""
         batch: Any
-        if isinstance(self.obs_space, spaces.Dict):
+        if isinstance(obs, Mapping):
             batch = {k: np.asarray(v)[None] for k, v in obs.items()}
         else:
             batch = np.asarray(obs)[None]
@@ -217,9 +298,9 @@ class PPO:
     def act_batch(self, obs: Any, explore: bool = False) -> np.ndarray:
         """Env-scaled actions for a batch of observations (mean action unless ``explore``)."""
         with torch.no_grad():
-            t = self._tensor(obs)
+            t = self._acting_tensor(obs)
             if explore:
-                dist, _ = self.net.dist_and_value(t)
+                dist = self.net.dist(t)
                 raw = dist.mean + dist.stddev * self._noise(dist.mean.shape)
             else:
                 raw = self.net.mean_action(t)
@@ -418,7 +499,9 @@ class PPO:
     def load(self, path: str | os.PathLike[str]) -> None:
         """Restore a checkpoint written by :meth:`save` for the same config and spaces."""
         data = load_checkpoint(path, self.kind)
-        check_match(path, "config", data["config"], config_to_dict(self.config))
+        # A checkpoint from before a field existed has that field's default.
+        saved = {**config_to_dict(PPOConfig()), **data["config"]}
+        check_match(path, "config", saved, config_to_dict(self.config))
         check_match(path, "spaces", data["signature"], self.signature())
         st = data["state"]
         load_module_state(path, "net", self.net, st["net"])

@@ -60,6 +60,7 @@ TINY_MAPPO = [
 PRESETS = {
     "demo": TINY_PPO,
     "stage1_object_avoidance": TINY_PPO,
+    "stage1_camera": TINY_PPO,
     "stage2_fixed_opponent": TINY_MADDPG,
     "stage3_multicar_maddpg": TINY_MADDPG,
     "stage3_multicar_robust": TINY_MADDPG,
@@ -115,7 +116,11 @@ def test_train_runs_end_to_end_for_every_preset(preset: str, tmp_path: Path) -> 
     assert best["state"]["global_step"] == status["best_eval_step"] >= 0
     assert best["state"].get("buffer") is None
     evals = [float(r["eval/completion_pct"]) for r in rows if r["eval/completion_pct"]]
-    if preset in ("demo", "stage1_object_avoidance"):  # one car: the best is the highest
+    if preset in (
+        "demo",
+        "stage1_object_avoidance",
+        "stage1_camera",
+    ):  # one car: the best is the highest
         assert status["best_eval"]["completion_pct"] == pytest.approx(max(evals))
         assert main(["eval", str(out), "--best", "--episodes", "1"]) == 0
     if preset == "stage3_camera_mappo":  # a MAPPO run evaluates from its directory

@@ -1,0 +1,129 @@
+"""DAgger distillation: the frame dataset and a camera student of a state teacher."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+
+from robust_marl.algos.distill import DAggerConfig, FrameDataset, Regressor, dagger
+from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
+from robust_marl.common.nets import CNNSpec
+from robust_marl.errors import ConfigError
+
+H, W = 12, 16
+
+
+def frame_of(x: float) -> np.ndarray:
+    """A dark frame with a bright 3-pixel column at x in [-1, 1]."""
+    col = round((x + 1) / 2 * (W - 3)) + 1
+    frame = np.zeros((H, W, 1), np.uint8)
+    frame[:, col - 1 : col + 2] = 255
+    return frame
+
+
+class SlideEnv(gym.Env[Any, np.ndarray]):
+    """A dot the action slides sideways; observation {camera: 2 stacked frames,
+    state: [x]}. The teacher (state) drives it to the middle: a = -x."""
+
+    metadata = {"render_modes": []}  # noqa: RUF012
+
+    def __init__(self) -> None:
+        self.observation_space = spaces.Dict(
+            {
+                "camera": spaces.Box(0, 255, (H, W, 2), np.uint8),
+                "state": spaces.Box(-1.0, 1.0, (1,), np.float32),
+            }
+        )
+        self.action_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self.x = 0.0
+        self.prev = frame_of(0.0)
+        self.t = 0
+
+    def _obs(self) -> dict[str, Any]:
+        now = frame_of(self.x)
+        obs = {
+            "camera": np.concatenate([self.prev, now], axis=2),
+            "state": np.array([self.x], np.float32),
+        }
+        self.prev = now
+        return obs
+
+    def reset(self, *, seed: int | None = None, options: Any = None) -> tuple[Any, dict[str, Any]]:
+        super().reset(seed=seed)
+        self.x = float(self.np_random.uniform(-1, 1))
+        self.prev = frame_of(self.x)
+        self.t = 0
+        return self._obs(), {}
+
+    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        self.x = float(np.clip(self.x + 0.4 * float(action[0]), -1, 1))
+        self.t += 1
+        return self._obs(), -abs(self.x), False, self.t >= 6, {}
+
+
+def teacher(obs: Any) -> np.ndarray:
+    return -np.asarray(obs["state"], dtype=np.float32)
+
+
+def test_frame_dataset_stores_each_frame_once_and_rebuilds_stacks() -> None:
+    rng = np.random.default_rng(0)
+    data = FrameDataset((4, 5, 1), stack=3, action_dim=2)
+    streams = [[rng.integers(0, 255, (4, 5, 1), dtype=np.uint8)] * 3 for _ in range(2)]
+    seen = []
+    for t in range(10):
+        batch = []
+        for s in streams:
+            if t == 6 and s is streams[1]:  # a new episode: a stack of one repeated frame
+                s[:] = [rng.integers(0, 255, (4, 5, 1), dtype=np.uint8)] * 3
+            elif t > 0:
+                s[:] = [*s[1:], rng.integers(0, 255, (4, 5, 1), dtype=np.uint8)]
+            batch.append(np.concatenate(s, axis=2))
+        obs = np.stack(batch)
+        data.add(obs, np.full((2, 2), t, np.float32))
+        seen.append(obs)
+    everything = np.concatenate(seen)
+    assert len(data) == 20
+    assert np.array_equal(data.observations(np.arange(20)), everything)
+    assert np.array_equal(data.targets(np.arange(20))[:, 0], np.repeat(np.arange(10), 2))
+    assert data.num_frames == 20  # one frame per observation: 2 first ones, then 18 new ones
+    with pytest.raises(ConfigError, match="expected uint8"):
+        data.add(everything[:1].astype(np.float32), np.zeros((1, 2)))
+
+
+def test_dagger_student_reaches_the_teachers_action_on_held_out_states() -> None:
+    torch.manual_seed(0)
+    env = make_vector_env([SlideEnv] * 4)
+    cfg = PPOConfig(
+        critic_obs="state", cnn=CNNSpec(channels=(8,), kernels=(3,), strides=(2,), out_dim=32)
+    )
+    student = PPO.from_env(env, cfg)
+    net = student.net
+    params = [*net.pi_encoder.parameters(), *net.pi_head.parameters()]
+    dcfg = DAggerConfig(iterations=3, steps_per_iteration=768, batch_size=64, lr=3e-3)
+    reports = []
+    regressor = Regressor(net.mean_action, params, dcfg)
+    held = SlideEnv()
+    obs_held, labels = [], []
+    for seed in range(40):  # held-out states: other episodes than any trained on
+        obs, _ = held.reset(seed=10_000 + seed)
+        for _ in range(3):
+            obs_held.append(obs["camera"])
+            labels.append(teacher(obs))
+            obs, *_ = held.step(teacher(obs))
+    x, y = np.stack(obs_held), np.stack(labels)
+    before = regressor.mean_error(x, y)
+    data = dagger(env, "camera", teacher, regressor, dcfg, reports.append, frame_stack=2)
+    after = regressor.mean_error(x, y)
+    assert [r.beta for r in reports] == [1.0, 0.5, 0.25]
+    assert len(data) == 3 * 768 and data.num_frames < 1.2 * len(data)  # stacks share frames
+    assert before > 0.3 and after < 0.08, (before, after)
+    # The policy acts from the camera alone; the value function never saw it.
+    assert np.allclose(
+        student.act_batch(x[:5]), student.act_batch({"camera": x[:5], "state": y[:5]})
+    )
+    env.close()

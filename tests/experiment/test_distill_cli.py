@@ -1,0 +1,86 @@
+"""`race distill` end to end with tiny budgets: the student is a normal run directory."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from racing.experiment.cli import main
+from robust_marl.common.checkpoint import load_checkpoint
+from tests.experiment.test_cli import TINY_PPO, read_csv, sets
+
+OVAL = ["env.track=oval", "env.max_steps=80"]
+
+
+@pytest.fixture(scope="module")
+def teacher(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("runs") / "teacher"
+    args = ["train", "--preset", "stage1_object_avoidance", "--out", str(out), "--no-progress"]
+    assert main([*args, *sets([*TINY_PPO, *OVAL])]) == 0
+    return out
+
+
+def test_distill_writes_a_run_that_eval_and_init_from_accept(
+    teacher: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    student = tmp_path / "student"
+    args = [
+        "distill",
+        "--teacher",
+        str(teacher),
+        "--preset",
+        "stage1_camera",
+        "--out",
+        str(student),
+    ]
+    tiny = [*OVAL, "learner.num_envs=2", "train.eval_episodes=1", "eval.max_steps=30"]
+    assert main([*args, "--steps", "192", "--iterations", "2", *sets(tiny)]) == 0
+    config = tomllib.loads((student / "config.toml").read_text())
+    assert config["env"]["observation"] == "camera" and config["learner"]["critic_obs"] == "state"
+    status = json.loads((student / "run.json").read_text())
+    assert status["status"] == "finished" and status["global_step"] == 192
+    assert status["dataset_size"] == 192 and status["dataset_bytes"] < 192 * 64 * 48 * 1.1
+    rows = read_csv(student / "metrics.csv")
+    assert [float(r["distill/beta"]) for r in rows] == [1.0, 0.5]
+    assert all(r["eval/completion_pct"] for r in rows)
+    assert load_checkpoint(student / "checkpoints" / "best.pt")["state"]["global_step"] > 0
+    # `race eval` drives it from the camera alone, and PPO fine-tunes it (--init-from).
+    assert main(["eval", str(student), "--episodes", "1", "--random-start"]) == 0
+    assert json.loads((student / "eval" / "eval.json").read_text())["global_step"] == 192
+    tuned = tmp_path / "tuned"
+    train = [
+        "train",
+        "--preset",
+        str(student / "config.toml"),
+        "--out",
+        str(tuned),
+        "--no-progress",
+    ]
+    assert main([*train, "--init-from", str(student), *sets(TINY_PPO)]) == 0
+    assert "warm start from" in capsys.readouterr().out
+
+
+def test_a_camera_teacher_is_refused_in_one_line(
+    teacher: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    student = tmp_path / "student"
+    assert main(["distill", "--teacher", str(teacher), "--preset", "stage1_camera",
+                 "--out", str(student), "--steps", "64"]) == 2  # fmt: skip
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("race: error: race distill: env.track differs") and "\n" not in err
+    camera_run = tmp_path / "cam"
+    (camera_run / "checkpoints").mkdir(parents=True)
+    (camera_run / "config.toml").write_text(
+        (teacher / "config.toml")
+        .read_text()
+        .replace('observation = "state"', 'observation = "camera"')
+        .replace("object_features = 2", "object_features = 0")
+    )
+    (camera_run / "checkpoints" / "last.pt").write_bytes(
+        (teacher / "checkpoints" / "last.pt").read_bytes()
+    )
+    assert main(["distill", "--teacher", str(camera_run), "--out", str(student)]) == 2
+    assert "must have learned from the state vector" in capsys.readouterr().err
