@@ -108,9 +108,11 @@ class GaussianActor(nn.Module):
         self.log_std = nn.Parameter(torch.full((action_dim,), float(cfg.init_log_std)))
 
     def forward(self, obs: ObsTensor) -> torch.Tensor:
+        """The mean action, unbounded (actions are clipped to [-1, 1], then scaled to the env)."""
         return self.head(self.encoder(obs))
 
     def dist(self, obs: ObsTensor) -> torch.distributions.Normal:
+        """The policy: a diagonal Normal around the mean, with the learned state-free std."""
         mean = self(obs)
         return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
 
@@ -226,6 +228,7 @@ class MAPPO:
         return [net for net in self.actor_nets.values() if isinstance(net, GaussianActor)]
 
     def actor_for(self, agent: str) -> GaussianActor:
+        """The agent's actor: the shared one with ``share_actor``, else its own."""
         net = self.actor_nets["shared"] if self.config.share_actor else self.actor_nets[agent]
         assert isinstance(net, GaussianActor)
         return net

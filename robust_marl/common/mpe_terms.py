@@ -129,22 +129,30 @@ class MPETerms(ParallelEnv):
         return {k: float(w.get(k, 0.0)) for k in self.term_names}
 
     def observation_space(self, agent: str) -> spaces.Space:
+        """The mpe2 env's observation space of the agent."""
         return self.env.observation_space(agent)
 
     def action_space(self, agent: str) -> spaces.Space:
+        """The mpe2 env's action space of the agent."""
         return self.env.action_space(agent)
 
     def state(self) -> np.ndarray:
+        """The mpe2 env's global state, as float32 (for centralised critics)."""
         return np.asarray(self.env.state(), np.float32)
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Reset the mpe2 env; observations and infos pass through unchanged."""
         obs, infos = self.env.reset(seed=seed, options=options)
         self.agents = list(self.env.agents)
         return obs, infos
 
     def step(self, actions: Mapping[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Step mpe2; each agent's reward is its weighting of the terms in ``info["reward_terms"]``.
+
+        mpe2's own reward is dropped: with the nominal weights the sum equals it.
+        """
         obs, _, terms, truncs, infos = self.env.step(dict(actions))
         tables = TERM_FNS[self.scenario](self.env.unwrapped.world)
         rewards: dict[str, float] = {}
@@ -158,4 +166,5 @@ class MPETerms(ParallelEnv):
         return obs, rewards, terms, truncs, out_infos
 
     def close(self) -> None:
+        """Close the mpe2 env."""
         self.env.close()

@@ -111,6 +111,7 @@ class MixedTeam:
         self.members = dict(members)
 
     def act(self, obs: Mapping[str, Any], explore: bool = False) -> dict[str, np.ndarray]:
+        """Each learner acts once on the joint observation; only its own agents' actions count."""
         out: dict[str, np.ndarray] = {}
         by_learner: dict[int, list[str]] = {}
         learners: dict[int, Any] = {}
