@@ -53,6 +53,8 @@ DEFAULT_STUDENT_ENV: dict[str, Any] = {
 
 @dataclass
 class DistillSummary:
+    """What ``race distill`` reports: the run, env steps, time, dataset size and bytes, evals."""
+
     run_dir: Path
     env_steps: int
     seconds: float

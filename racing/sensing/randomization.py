@@ -58,6 +58,7 @@ class ImageRandomization:
 
     @property
     def active(self) -> bool:
+        """Whether any amplitude is non-zero (an inactive config is dropped: frames stay exact)."""
         return any(
             getattr(self, n) > 0
             for n in ("brightness", "contrast", "noise", "yaw_deg", "pitch_deg", "roll_deg")
@@ -81,6 +82,7 @@ class ImageRandomizer:
         self._pose = (0.0, 0.0, 0.0)
 
     def new_episode(self, rng: np.random.Generator) -> None:
+        """Draw this episode's brightness offset, contrast gain and camera pose error."""
         c = self.config
         u = rng.uniform(-1.0, 1.0, size=5)
         self._offset = float(u[0] * c.brightness * 255.0)
@@ -102,6 +104,7 @@ class ImageRandomizer:
         return self._warp
 
     def apply(self, frame: NDArray[np.uint8], rng: np.random.Generator) -> NDArray[np.uint8]:
+        """The frame re-posed (affine warp), with the episode's gain and offset, plus noise."""
         c = self.config
         h, w = frame.shape[:2]
         out = frame

@@ -164,6 +164,7 @@ class FrameDataset:
         )
 
     def targets(self, rows: NDArray[np.int64]) -> NDArray[np.float32]:
+        """The teacher's action labels of ``rows``, ``(B, action_dim)``."""
         return self._targets[rows]
 
 
