@@ -10,6 +10,7 @@ Modules, bottom up (each imports only those above it):
   robust Nash gap and nature's worst-case choice;
 * ``robust_nash``: robust Nash equilibria of two-player robust games;
 * ``robust_n_player``: robust Nash equilibria of small N-player robust games;
+* ``robust_correlated``: robust correlated equilibria (one LP);
 * ``markov_game``, ``grid_games``: tabular Markov games, Hu & Wellman's
   grid games and a racing grid;
 * ``robust_zero_sum``: robust max-min in zero-sum matrix and Markov games;
@@ -38,6 +39,11 @@ from robust_marl.games.nash import (
 )
 from robust_marl.games.nash_q import nash_q, robust_nash_q
 from robust_marl.games.payoff_sets import BallSet, BoxSet, HullSet
+from robust_marl.games.robust_correlated import (
+    RobustCorrelatedResult,
+    robust_ce_gap,
+    solve_robust_correlated,
+)
 from robust_marl.games.robust_game import (
     RobustEquilibrium,
     RobustMatrixGame,
@@ -73,6 +79,7 @@ __all__ = [
     "MarkovGame",
     "MatrixGame",
     "NashResult",
+    "RobustCorrelatedResult",
     "RobustEquilibrium",
     "RobustMatrixGame",
     "RobustNashResult",
@@ -89,6 +96,7 @@ __all__ = [
     "pure_robust_equilibria",
     "racing_grid_game",
     "robust_best_response",
+    "robust_ce_gap",
     "robust_max_min_operator",
     "robust_nash_gap",
     "robust_nash_q",
@@ -97,6 +105,7 @@ __all__ = [
     "robust_zero_sum_value_iteration",
     "select_equilibrium",
     "solve_nash",
+    "solve_robust_correlated",
     "solve_robust_nash",
     "solve_robust_nash_n_player",
     "solve_robust_zero_sum",
