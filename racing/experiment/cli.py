@@ -105,6 +105,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="gradient passes per new sample in each round (default 4)")  # fmt: skip
     d.add_argument("--batch-size", type=int, default=256, help="regression minibatch (default 256)")
     d.add_argument("--lr", type=float, default=1e-3, help="regression learning rate (default 1e-3)")
+    d.add_argument("--init-from", metavar="RUN|CKPT",
+                   help="continue from this student's network (a run: its best checkpoint)")  # fmt: skip
     d.add_argument("--overwrite", action="store_true", help="replace an existing run in --out")
     d.add_argument("--threads", type=int, default=1, help="torch and OpenCV threads (default 1)")
 
@@ -252,7 +254,9 @@ def cmd_distill(args: argparse.Namespace) -> int:
     )
     out: Path = args.out or Path("runs") / config["name"]
     print(f"run directory: {out}")
-    summary = distill_run(args.teacher, config, out, dcfg, overwrite=args.overwrite)
+    summary = distill_run(
+        args.teacher, config, out, dcfg, init_from=args.init_from, overwrite=args.overwrite
+    )
     rate = summary.env_steps / max(summary.seconds, 1e-9)
     print(
         f"finished: {summary.env_steps:,} env steps, {summary.seconds:.0f} s ({rate:.0f} steps/s), "

@@ -201,10 +201,13 @@ def distill_run(
     run_dir: Path,
     dcfg: DAggerConfig,
     *,
+    init_from: str | Path | None = None,
     overwrite: bool = False,
     say: Callable[[str], None] = print,
 ) -> DistillSummary:
-    """Distil the teacher at ``teacher_path`` into a camera student run at ``run_dir``."""
+    """Distil the teacher at ``teacher_path`` into a camera student run at ``run_dir``;
+    ``init_from`` (a student run or checkpoint) continues from that student's
+    network instead of a fresh one (a new dataset, gathered where it drives)."""
     t_cfg_path, t_ckpt = teacher_checkpoint(teacher_path)
     t_config = load_preset(t_cfg_path)
     check_pair(t_config, config)
@@ -221,6 +224,10 @@ def distill_run(
         assert isinstance(teacher, PPO)
         student = build_student(config, venv)
         copied = start_from_teacher(student, teacher)
+        if init_from is not None:
+            warm = find_run(init_from, best=Path(init_from).is_dir())[1]
+            LEARNERS["ppo"].warm_start(student, warm)
+            copied = [f"network from {warm}"]
         say(
             f"teacher {t_ckpt} (step {teacher.global_step:,}); student starts with its {', '.join(copied)}"
         )

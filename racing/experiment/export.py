@@ -83,7 +83,9 @@ class _PPOMean(nn.Module):
 def _actor_of(learner: Any, agent: str | None) -> tuple[nn.Module, Any, Any, str]:
     """(actor module, its observation space, its action scaler, the agent name) of a learner."""
     if hasattr(learner, "net") and hasattr(learner.net, "mean_action"):
-        return _PPOMean(learner.net), learner.obs_space, learner.scaler, "car_0"
+        # A privileged-critic PPO acts from its own keys (the camera) alone.
+        space = getattr(learner, "actor_space", learner.obs_space)
+        return _PPOMean(learner.net), space, learner.scaler, "car_0"
     actors = getattr(learner, "actors", None)
     if isinstance(actors, nn.ModuleDict | dict):
         name = agent or sorted(actors)[0]

@@ -61,6 +61,11 @@ def test_distill_writes_a_run_that_eval_and_init_from_accept(
     ]
     assert main([*train, "--init-from", str(student), *sets(TINY_PPO)]) == 0
     assert "warm start from" in capsys.readouterr().out
+    # DAgger can continue from a student (its network, a fresh dataset).
+    again = tmp_path / "again"
+    more = ["--steps", "64", "--iterations", "1", "--beta0", "0", "--init-from", str(student)]
+    assert main([*args[:-1], str(again), *more, *sets(tiny)]) == 0
+    assert f"network from {student / 'checkpoints' / 'best.pt'}" in capsys.readouterr().out
 
 
 def test_a_camera_teacher_is_refused_in_one_line(

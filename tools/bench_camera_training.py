@@ -1,0 +1,129 @@
+"""End-to-end training throughput from pixels on stage 1; prints one JSON object.
+
+The stage1_camera race (reInvent 2018, three random boxes, 64x48 grayscale, two
+frames, 4 envs), timed in one process, one thread, the set-ups alternated over
+``--repeats`` rounds so that they share the machine's load alike:
+
+* ``ppo_camera_critic`` (before): PPO as a user got it before issue 12, the
+  value function on the camera too (its own CNN; ``--set
+  env.observation=camera`` on the stage 1 preset);
+* ``ppo_state_critic`` (after): the stage1_camera preset, the value function
+  on the state vector + box features (``learner.critic_obs = "state"``), one CNN;
+* ``dagger``: ``race distill``'s loop (env steps with the teacher labelling and
+  the student acting, batched across envs, plus its regression updates at the
+  default 4 passes per sample; the teacher is an untrained state PPO, which
+  costs the same).
+
+Each row: env samples per second of wall clock and per CPU-second of this
+process (the machine is shared: CPU time is the steadier figure), median over
+the rounds, and the load average.
+
+    .venv/bin/python tools/bench_camera_training.py [--steps 2048] [--repeats 3]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import time
+from typing import Any
+
+import cv2
+import numpy as np
+import torch
+
+from racing.experiment.distill import make_distill_env
+from racing.experiment.envs import make_train_env
+from racing.experiment.learners import build_learner
+from racing.experiment.presets import load_preset
+from racing.experiment.registry import LEARNERS
+from robust_marl.algos.distill import DAggerConfig, Regressor, dagger
+from robust_marl.algos.ppo import PPO, PPOConfig
+from robust_marl.common.training import train
+
+
+def config_for(kind: str) -> dict[str, Any]:
+    if kind == "ppo_camera_critic":
+        return load_preset("stage1_camera", ['learner.critic_obs=""', "env.object_features=0"])
+    return load_preset("stage1_camera")
+
+
+def time_ppo(kind: str, steps: int) -> tuple[float, float, int]:
+    config = config_for(kind)
+    env = make_train_env(config, [])
+    try:
+        learner = build_learner(LEARNERS["ppo"], config, env)
+        learner.setup(env)  # resets (and the camera's first frames) outside the timing
+        w0, c0 = time.perf_counter(), time.process_time()
+        result = train(learner, env, steps)  # whole rollouts: may pass ``steps``
+        return time.perf_counter() - w0, time.process_time() - c0, result.global_step
+    finally:
+        env.close()
+
+
+def time_dagger(steps: int) -> tuple[float, float, int]:
+    config = load_preset("stage1_camera")
+    venv = make_distill_env(config, 2, [])
+    try:
+        state = venv.single_observation_space.spaces["state"]
+        teacher = PPO(state, venv.single_action_space, 4, PPOConfig())
+        student = build_learner(LEARNERS["ppo"], config, venv)
+        net = student.net
+        dcfg = DAggerConfig(iterations=1, steps_per_iteration=steps)
+        reg = Regressor(
+            net.mean_action, [*net.pi_encoder.parameters(), *net.pi_head.parameters()], dcfg
+        )
+
+        def teach(obs: Any) -> Any:
+            with torch.no_grad():
+                return teacher.net.mean_action(torch.as_tensor(obs["state"])).numpy()
+
+        w0, c0 = time.perf_counter(), time.process_time()
+        data = dagger(venv, "camera", teach, reg, dcfg, frame_stack=2)
+        return time.perf_counter() - w0, time.process_time() - c0, len(data)
+    finally:
+        venv.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--steps", type=int, default=2048, help="env steps per timing")
+    parser.add_argument("--repeats", type=int, default=3)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    cv2.setNumThreads(1)
+    kinds = ("ppo_camera_critic", "ppo_state_critic", "dagger")
+    walls: dict[str, list[float]] = {k: [] for k in kinds}
+    cpus: dict[str, list[float]] = {k: [] for k in kinds}
+    loads = [os.getloadavg()[0]]
+    for _ in range(args.repeats):
+        for kind in kinds:
+            if kind == "dagger":
+                wall, cpu, n = time_dagger(args.steps)
+            else:
+                wall, cpu, n = time_ppo(kind, args.steps)
+            walls[kind].append(n / wall)
+            cpus[kind].append(n / cpu)
+            loads.append(os.getloadavg()[0])
+    out = {
+        "steps_per_timing": args.steps,
+        "repeats": args.repeats,
+        "threads": 1,
+        "load_average_1min": [round(x, 2) for x in loads],
+        "rows": {
+            k: {
+                "samples_per_s_wall": round(statistics.median(walls[k]), 1),
+                "samples_per_cpu_s": round(statistics.median(cpus[k]), 1),
+                "all_wall": [round(x, 1) for x in walls[k]],
+            }
+            for k in kinds
+        },
+    }
+    print(json.dumps(out, indent=2))
+
+
+if __name__ == "__main__":
+    np.set_printoptions(precision=3)
+    main()

@@ -1,0 +1,147 @@
+"""Stage 1 from the camera, from nothing: state teacher, DAgger camera student, evaluations.
+
+Runs, one after another, the commands a user would type, times each (wall clock
+and the CPU time of the child processes: the machine may be shared, and CPU time
+does not grow with the load) and records the load average around each; prints
+one JSON object (also written to ``OUT/pipeline.json``)::
+
+    race train --preset stage1_object_avoidance --out OUT/teacher
+    race distill --teacher OUT/teacher --preset stage1_camera --out OUT/student \\
+        --steps 32768 --iterations 4 --updates-per-sample 16 --batch-size 128
+    race eval OUT/student --best --episodes 20 --random-start
+    tools/eval_renderer_transfer.py OUT/student --best --episodes 20 --random-start
+
+``--skip-teacher RUN`` reuses a trained teacher (its time is then not counted).
+
+    .venv/bin/python tools/stage1_camera_pipeline.py --out runs/stage1_camera_pipeline
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def run(cmd: list[str], stdout: Path | None = None) -> dict[str, Any]:
+    """Run ``cmd``; its wall clock, children's CPU seconds and load averages."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    load0 = os.getloadavg()[0]
+    t0 = time.perf_counter()
+    with stdout.open("w") if stdout else open(os.devnull, "w") as out:
+        rc = subprocess.run(cmd, cwd=REPO, stdout=out, stderr=subprocess.STDOUT).returncode
+    wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    if rc != 0:
+        raise SystemExit(f"failed ({rc}): {' '.join(cmd)}")
+    return {
+        "command": " ".join(cmd),
+        "wall_s": round(wall, 1),
+        "cpu_s": round(cpu, 1),
+        "load_average_1min": [round(load0, 2), round(os.getloadavg()[0], 2)],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("runs/stage1_camera_pipeline"))
+    parser.add_argument("--skip-teacher", metavar="RUN", help="reuse this teacher run")
+    parser.add_argument("--distill-steps", type=int, default=32_768)
+    parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--episodes", type=int, default=20)
+    args = parser.parse_args()
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    race = [sys.executable, "-m", "racing.experiment.cli"]
+    steps: dict[str, Any] = {}
+    teacher = Path(args.skip_teacher) if args.skip_teacher else out / "teacher"
+    if not args.skip_teacher:
+        steps["teacher"] = run(
+            [
+                *race,
+                "train",
+                "--preset",
+                "stage1_object_avoidance",
+                "--out",
+                str(teacher),
+                "--no-progress",
+                "--overwrite",
+            ]
+        )
+    student = out / "student"
+    steps["distill"] = run(
+        [
+            *race,
+            "distill",
+            "--teacher",
+            str(teacher),
+            "--preset",
+            "stage1_camera",
+            "--out",
+            str(student),
+            "--overwrite",
+            "--steps",
+            str(args.distill_steps),
+            "--iterations",
+            str(args.iterations),
+            "--updates-per-sample",
+            "16",
+            "--batch-size",
+            "128",
+        ]
+    )
+    eval_json = out / "student_eval.json"
+    steps["eval"] = run(
+        [
+            *race,
+            "eval",
+            str(student),
+            "--best",
+            "--episodes",
+            str(args.episodes),
+            "--random-start",
+            "--json",
+            str(eval_json),
+        ]
+    )
+    transfer = out / "renderer_transfer.json"
+    steps["renderer_transfer"] = run(
+        [
+            sys.executable,
+            "tools/eval_renderer_transfer.py",
+            str(student),
+            "--best",
+            "--episodes",
+            str(args.episodes),
+            "--random-start",
+        ],
+        stdout=transfer,
+    )
+    summary = json.loads(eval_json.read_text())["summary"]["car_0"]
+    result = {
+        "steps": steps,
+        "train_wall_s": round(
+            sum(s["wall_s"] for k, s in steps.items() if k in ("teacher", "distill")), 1
+        ),
+        "train_cpu_s": round(
+            sum(s["cpu_s"] for k, s in steps.items() if k in ("teacher", "distill")), 1
+        ),
+        "student_eval": summary,
+        "renderer_transfer": json.loads(transfer.read_text()),
+    }
+    text = json.dumps(result, indent=2)
+    (out / "pipeline.json").write_text(text + "\n")
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
