@@ -26,6 +26,7 @@ examples:
   race train --preset demo --set env.track=reinvent2018 --init-from runs/demo --out runs/warm
   race train --resume --out runs/demo            continue a stopped run
   race distill --teacher runs/stage1_object_avoidance --preset stage1_camera --out runs/student
+  race train --preset demo --ray --workers 2     rollouts in 2 Ray actors (local cluster)
   race eval runs/demo --episodes 5 --video demo.mp4
   race eval runs/stage2_fixed_opponent --opponent bot:1.5 --opponent bot:2.0
   race tracks Tokyo_Training_track --preview tokyo.png
@@ -72,6 +73,32 @@ def _parser() -> argparse.ArgumentParser:
         type=int,
         default=1,
         help="torch and OpenCV threads (default 1: small nets, 2 cores)",
+    )
+    t.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        metavar="ADDRESS",
+        help="run the env steps in Ray actors: alone, a local cluster sized to this machine; "
+        "ADDRESS joins a running one ('auto', or the HOST:PORT `ray start --head` printed)",
+    )
+    t.add_argument(
+        "--workers",
+        type=int,
+        help="Ray rollout workers (default: one per CPU of the cluster; PPO: <= num_envs)",
+    )
+    t.add_argument(
+        "--push-every",
+        type=int,
+        default=1,
+        metavar="K",
+        help="MADDPG on Ray: updates between weight pushes to the workers (default 1)",
+    )
+    t.add_argument(
+        "--chunk",
+        type=int,
+        default=64,
+        help="MADDPG on Ray: joint env steps per worker call (default 64)",
     )
 
     d = sub.add_parser(
@@ -193,6 +220,20 @@ def cmd_train(args: argparse.Namespace) -> int:
         if args.out is None:
             args.out = Path("runs") / config["name"]
     out: Path = args.out
+    ray = None
+    if args.ray is not None:
+        from racing.experiment.distributed import RaySettings
+
+        if args.workers is not None and args.workers < 1:
+            raise PresetError(f"--workers must be >= 1, got {args.workers}")
+        ray = RaySettings(
+            address=None if args.ray == "local" else args.ray,
+            workers=args.workers,
+            chunk=args.chunk,
+            push_every=args.push_every,
+        )
+    elif args.workers is not None:
+        raise PresetError("--workers needs --ray (the rollout workers are Ray actors)")
     print(f"run directory: {out}")
     summary = train_run(
         config,
@@ -201,6 +242,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         init_from=args.init_from,
         overwrite=args.overwrite,
         progress=not args.no_progress,
+        ray=ray,
     )
     run = RunPaths(out)
     rate = summary.global_step / max(summary.seconds, 1e-9) if not args.resume else None

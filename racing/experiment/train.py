@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from racing.experiment.callbacks import GracefulStop, PeriodicEval, RunLogger
 from racing.experiment.envs import (
@@ -50,6 +50,9 @@ from robust_marl.common.training import (
     train,
 )
 
+if TYPE_CHECKING:
+    from racing.experiment.distributed import RaySettings
+
 
 @dataclass
 class TrainSummary:
@@ -70,8 +73,10 @@ def train_run(
     overwrite: bool = False,
     progress: bool = True,
     say: Callable[[str], None] = print,
+    ray: RaySettings | None = None,
 ) -> TrainSummary:
-    """Train the learner of ``config`` into ``run_dir`` (see the module docstring)."""
+    """Train the learner of ``config`` into ``run_dir`` (see the module docstring);
+    ``ray``: with its env steps on a Ray cluster (:mod:`racing.experiment.distributed`)."""
     run = RunPaths(run_dir)
     prepare_run_dir(run, resume, overwrite)
     entry = LEARNERS[config["learner"]["name"]]
@@ -83,6 +88,8 @@ def train_run(
     episodes: list[dict[str, float]] = []
     env = make_train_env(config, episodes)
     eval_env = make_eval_env(config, training=True)
+    started_ray = False
+    learner: Any = None
     try:
         learner = build_learner(entry, config, env)
         start = 0
@@ -93,6 +100,12 @@ def train_run(
         elif warm is not None:
             loaded = entry.warm_start(learner, warm)
             say(f"warm start from {warm}: {', '.join(loaded)}")
+        if ray is not None:
+            from racing.experiment.distributed import connect, ray_learner
+
+            started_ray = connect(ray)
+            learner = ray_learner(config, learner, ray, episodes)
+            say(f"ray: {len(learner.pool)} rollout workers")
         log = CsvLog(run.metrics, keep_until=start if resume else None)
         tb = tensorboard_writer(run.root)
         obs_kind = str(config["env"]["observation"])
@@ -141,5 +154,9 @@ def train_run(
         signum = stopper.signum if stopped else None
         return TrainSummary(run.root, status, result.global_step, seconds, ev.last, signum)
     finally:
+        if ray is not None:
+            from racing.experiment.distributed import disconnect
+
+            disconnect(learner, started_ray)
         env.close()
         eval_env.close()

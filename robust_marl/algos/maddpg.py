@@ -440,18 +440,30 @@ class MADDPG:
             self._reset(env)
         self._env = env
 
+    def explore_unit(self, obs: Mapping[str, Any], uniform: bool) -> dict[str, np.ndarray]:
+        """Actions in [-1, 1] of one exploring step: uniform random for the learning agents
+        while ``uniform`` (before ``learning_starts``), else the actors plus noise."""
+        if not uniform:
+            return self.act_unit(obs, explore=True)
+        unit = self.act_unit(obs, explore=False)
+        for a in self.learning:
+            unit[a] = self.rng.uniform(-1.0, 1.0, size=self.action_dims[a]).astype(np.float32)
+        return unit
+
+    def episode_record(self) -> dict[str, float]:
+        """The finished episode's statistics: each agent's return, their mean, the length."""
+        ep = {f"return/{a}": r for a, r in self._ep_return.items()}
+        ep["return"] = float(np.mean(list(self._ep_return.values())))
+        ep["length"] = float(self._ep_len)
+        return ep
+
     def advance(self, env: Any) -> StepReport:
         """One joint env step, stored in replay, then update rounds as scheduled."""
         if self._obs is None:
             self._reset(env)
         assert self._obs is not None
         cfg = self.config
-        if self.global_step < cfg.learning_starts:
-            unit = self.act_unit(self._obs, explore=False)
-            for a in self.learning:
-                unit[a] = self.rng.uniform(-1.0, 1.0, size=self.action_dims[a]).astype(np.float32)
-        else:
-            unit = self.act_unit(self._obs, explore=True)
+        unit = self.explore_unit(self._obs, uniform=self.global_step < cfg.learning_starts)
         actions = {a: self.scalers[a].to_env(unit[a]) for a in self.agents}
         next_obs, rewards, terms, truncs, infos = env.step(actions)
         next_state = self._env_state(env)
@@ -465,10 +477,7 @@ class MADDPG:
             self._ep_return[a] += float(rewards[a])
         report = StepReport(steps=1)
         if any(bool(terms[a]) or bool(truncs[a]) for a in self.agents):
-            ep = {f"return/{a}": r for a, r in self._ep_return.items()}
-            ep["return"] = float(np.mean(list(self._ep_return.values())))
-            ep["length"] = float(self._ep_len)
-            report.episodes.append(ep)
+            report.episodes.append(self.episode_record())
             self._obs = None  # reset lazily at the next advance
         else:
             self._obs, self._state = dict(next_obs), next_state

@@ -204,12 +204,19 @@ def _index_obs(obs: ObsTensor, idx: torch.Tensor | slice) -> ObsTensor:
     return obs[idx]
 
 
-def _stack_obs(items: list[ObsTensor]) -> ObsTensor:
-    """(T items of (E, ...)) -> (T * E, ...)."""
+def _stack_steps(items: list[ObsTensor]) -> ObsTensor:
+    """(T items of (E, ...)) -> (T, E, ...)."""
     first = items[0]
     if isinstance(first, dict):
-        return {k: torch.cat([it[k] for it in items if isinstance(it, dict)]) for k in first}
-    return torch.cat([it for it in items if isinstance(it, torch.Tensor)])
+        return {k: torch.stack([it[k] for it in items if isinstance(it, dict)]) for k in first}
+    return torch.stack([it for it in items if isinstance(it, torch.Tensor)])
+
+
+def _flatten_steps(obs: ObsTensor) -> ObsTensor:
+    """(T, E, ...) -> (T * E, ...), step-major as the minibatch indices expect."""
+    if isinstance(obs, dict):
+        return {k: v.reshape(-1, *v.shape[2:]) for k, v in obs.items()}
+    return obs.reshape(-1, *obs.shape[2:])
 
 
 class PPO:
@@ -315,7 +322,11 @@ class PPO:
         if self._obs is not None and env is self._env:
             return
         self._env = env
-        obs, _ = env.reset(seed=int(self.rng.integers(2**31 - 1)))
+        self.reset_envs(env, int(self.rng.integers(2**31 - 1)))
+
+    def reset_envs(self, env: VectorEnv, seed: int) -> None:
+        """Reset every sub-env (sub-env ``i`` gets ``seed + i``) and start new episodes."""
+        obs, _ = env.reset(seed=seed)
         self._obs = self._tensor(obs)
         self._ep_return[:] = 0.0
         self._ep_len[:] = 0
@@ -330,6 +341,20 @@ class PPO:
         """One rollout of ``num_steps`` vector steps with GAE advantages and returns."""
         if self._obs is None:
             self.setup(env)
+        steps, episodes = self.rollout(env)
+        return self.finish_rollout(steps), episodes
+
+    def rollout(
+        self, env: VectorEnv, noise: torch.Tensor | None = None
+    ) -> tuple[dict[str, Any], list[dict[str, float]]]:
+        """Step ``env`` ``num_steps`` times with the current policy: per-step tensors
+        (``obs`` (T, E, ...), ``actions``, ``logp``, ``values``, ``rewards`` (truncations
+        bootstrapped), ``dones``, and ``next_value`` (E,)) and the finished episodes.
+
+        ``noise`` (T, E, action dim), if given, replaces the exploration noise the
+        learner's generator would draw: a Ray rollout worker gets its slice of the
+        noise the learner drew, so its envs see the actions they would have seen in
+        one process (:mod:`robust_marl.algos.distributed`)."""
         cfg = self.config
         T, E = cfg.num_steps, self.num_envs
         obs_list: list[ObsTensor] = []
@@ -344,7 +369,8 @@ class PPO:
             obs_list.append(self._obs)
             with torch.no_grad():
                 dist, value = self.net.dist_and_value(self._obs)
-                raw = dist.mean + dist.stddev * self._noise(dist.mean.shape)
+                eps = self._noise(dist.mean.shape) if noise is None else noise[t]
+                raw = dist.mean + dist.stddev * eps
                 logps[t] = dist.log_prob(raw).sum(-1)
             actions[t] = raw
             values[t] = value
@@ -384,6 +410,23 @@ class PPO:
         with torch.no_grad():
             assert self._obs is not None
             next_value = self.net.value(self._obs)
+        steps = {
+            "obs": _stack_steps(obs_list),
+            "actions": actions,
+            "logp": logps,
+            "values": values,
+            "rewards": rewards,
+            "dones": dones,
+            "next_value": next_value,
+        }
+        return steps, episodes
+
+    def finish_rollout(self, steps: Mapping[str, Any]) -> dict[str, Any]:
+        """GAE advantages and returns of a rollout (:meth:`rollout`), flattened to (T * E)."""
+        cfg = self.config
+        T, E = cfg.num_steps, self.num_envs
+        values, rewards, dones = steps["values"], steps["rewards"], steps["dones"]
+        next_value = steps["next_value"]
         adv = torch.zeros(T, E)
         last = torch.zeros(E)
         for t in reversed(range(T)):
@@ -394,14 +437,14 @@ class PPO:
             adv[t] = last
         self.global_step += T * E
         data = {
-            "obs": _stack_obs(obs_list),
-            "actions": actions.reshape(T * E, -1),
-            "logp": logps.reshape(-1),
+            "obs": _flatten_steps(steps["obs"]),
+            "actions": steps["actions"].reshape(T * E, -1),
+            "logp": steps["logp"].reshape(-1),
             "values": values.reshape(-1),
             "adv": adv.reshape(-1),
             "returns": (adv + values).reshape(-1),
         }
-        return data, episodes
+        return data
 
     def update(self, data: Mapping[str, Any]) -> dict[str, float]:
         """Clipped-PPO epochs over one rollout."""
