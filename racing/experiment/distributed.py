@@ -21,7 +21,6 @@ from racing.envs.race_env import RaceEnv
 from racing.envs.stages import make_env
 from racing.experiment.episode_stats import EpisodeStats, ParallelEpisodeStats
 from racing.experiment.presets import PresetError
-from racing.experiment.registry import LEARNERS
 from racing.sim.quiet import quiet_native_output
 
 
@@ -76,12 +75,19 @@ def ray_learner(
 ) -> Any:
     """``learner`` with its env steps on Ray (connect first: :func:`connect`)."""
     from robust_marl.algos.distributed import RayOffPolicy, RayPPO
+    from robust_marl.algos.maddpg import MADDPG
+    from robust_marl.algos.ppo import PPO
     from robust_marl.common.ray_rollouts import cluster_cpus
 
-    entry = LEARNERS[config["learner"]["name"]]
+    name = config["learner"]["name"]
+    if not isinstance(learner, PPO | MADDPG):
+        raise PresetError(
+            f"--ray: learner {name!r} has no Ray rollout workers yet "
+            "(ppo, maddpg and robust_maddpg have); train it without --ray"
+        )
     cpus = max(1, int(cluster_cpus() // settings.cpus_per_worker))
     cfg = dict(config)
-    if entry.multi_agent:
+    if isinstance(learner, MADDPG):
         workers = settings.workers or cpus
         return RayOffPolicy(
             learner,

@@ -233,7 +233,7 @@ class RayPPO(_Wrapper):
         weights = self.pool.put({k: v.detach().clone() for k, v in lrn.net.state_dict().items()})
         shape = torch.Size((lrn.num_envs, lrn.scaler.dim))
         noise = torch.stack([lrn._noise(shape) for _ in range(cfg.num_steps)])
-        watch.lap("broadcast")
+        broadcast_s = watch.lap("broadcast")
         seed = self._seed if self._reset else None
         fresh = (self._seed + 7919 * (self._rollouts + 1)) % (2**31 - 1)
         refs = [
@@ -254,14 +254,16 @@ class RayPPO(_Wrapper):
             if self.sink is not None:
                 self.sink.extend(r["records"])
         data = lrn.finish_rollout(steps)
-        watch.lap("gather")
+        join_s = watch.lap("gather")
         metrics = lrn.update(data)
         update_s = watch.lap("update")
         worker_s = max(r["seconds"] for r in results)
         metrics.update(
             {
+                "ray/broadcast_s": broadcast_s,
                 "ray/rollout_s": gather_s,
                 "ray/worker_s": worker_s,
+                "ray/join_s": join_s,
                 "ray/update_s": update_s,
                 "ray/restarts": float(self.restarts),
             }

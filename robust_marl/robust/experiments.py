@@ -53,10 +53,16 @@ def write_json(path: Path, data: Any) -> None:
     os.replace(tmp, path)
 
 
+def _run(
+    fn: Callable[[str, int, Any], dict[str, Any]], method: str, seed: int, settings: Any
+) -> dict[str, Any]:
+    return {**fn(method, seed, settings), "method": method, "seed": seed}
+
+
 def _run_and_store(
     fn: Callable[[str, int, Any], dict[str, Any]], method: str, seed: int, settings: Any, out: str
 ) -> dict[str, Any]:
-    result = {**fn(method, seed, settings), "method": method, "seed": seed}
+    result = _run(fn, method, seed, settings)
     write_json(job_dir(out, method, seed) / "result.json", result)
     return result
 
@@ -68,11 +74,17 @@ def run_jobs(
     out: str | os.PathLike[str],
     n_jobs: int = 1,
     log: Callable[[str], None] = print,
+    ray: str | None = None,
+    cpus_per_job: float = 1.0,
 ) -> list[dict[str, Any]]:
     """Run every ``(method, seed)`` job not yet done under ``out``; all results in job order.
 
     ``n_jobs > 1`` runs them in that many processes. A job's result is kept
     only once the job returned, so a crash or Ctrl-C loses that job alone.
+    ``ray`` (``"local"``, ``"auto"`` or the head's ``HOST:PORT``) runs each job as a
+    Ray task with ``cpus_per_job`` CPUs instead, over every node of the cluster
+    (:func:`robust_marl.common.ray_jobs.run_tasks`); this process writes each
+    ``result.json`` as its job returns, so resuming works from here.
     """
     if n_jobs < 1:
         raise ConfigError(f"--jobs must be >= 1, got {n_jobs}")
@@ -85,7 +97,17 @@ def run_jobs(
         else:
             todo.append((method, seed))
     log(f"{len(done)} of {len(jobs)} jobs already done under {out}; running {len(todo)}")
-    if n_jobs == 1 or len(todo) <= 1:
+    if ray is not None:
+        from robust_marl.common.ray_jobs import run_tasks
+
+        address = None if ray == "local" else ray
+        calls = [(fn, m, s, settings) for m, s in todo]
+        for i, result in run_tasks(_run, calls, cpus_per_job, address):
+            method, seed = todo[i]
+            write_json(job_dir(out, method, seed) / "result.json", result)
+            done[(method, seed)] = result
+            log(f"done {method} seed {seed}")
+    elif n_jobs == 1 or len(todo) <= 1:
         for method, seed in todo:
             done[(method, seed)] = _run_and_store(fn, method, seed, settings, str(out))
             log(f"done {method} seed {seed}")

@@ -33,6 +33,7 @@ from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
 from robust_marl.common.ray_rollouts import start_ray, stop_ray
 from robust_marl.common.toy_envs import MeetAtTargetEnv, ReachTargetEnv
 from robust_marl.common.training import train
+from robust_marl.robust.experiments import job_dir, run_jobs, write_json
 from tests.experiment.test_cli import TINY_PPO, sets
 from tests.paths import REPO
 
@@ -69,6 +70,26 @@ def toy_envs(
 
 def toy_parallel(worker: int, records: list[dict[str, float]]) -> Any:
     return MeetAtTargetEnv(horizon=12)
+
+
+def marked_job(method: str, seed: int, settings: Any) -> dict[str, Any]:
+    """An experiment job that leaves a mark of every run (it runs in another process)."""
+    (Path(settings) / f"ran_{method}_{seed}").touch()
+    return {"value": seed * 10.0, "pid": os.getpid()}
+
+
+def check_experiment_jobs_on_ray(tmp_path: Path) -> None:
+    """``run_jobs(..., ray=...)``: every job a Ray task; finished ones are not redone."""
+    jobs = [(m, s) for s in range(2) for m in ("maddpg", "robust")]
+    out = tmp_path / "exp"
+    write_json(job_dir(out, "maddpg", 0) / "result.json", {"value": -1.0, "method": "maddpg"})
+    results = run_jobs(marked_job, jobs, str(tmp_path), out, log=lambda _: None, ray="auto")
+    assert [r["value"] for r in results] == [-1.0, 0.0, 10.0, 10.0]
+    assert sorted(p.name for p in tmp_path.glob("ran_*")) == [
+        "ran_maddpg_1", "ran_robust_0", "ran_robust_1"
+    ]  # fmt: skip
+    assert all(r["pid"] != os.getpid() for r in results[1:])
+    assert (job_dir(out, "robust", 1) / "result.json").is_file()
 
 
 def _cluster_pids(temp: Path) -> set[int]:
@@ -120,44 +141,39 @@ def test_split_envs() -> None:
     assert split_envs(4, 4) == [(0, 1), (1, 1), (2, 1), (3, 1)]
 
 
-def check_ppo_on_ray_same_parameters() -> None:
+def check_ppo_on_ray_same_parameters_and_restart(tmp_path: Path) -> None:
     """Same seed, same 8 envs: one process vs 2 workers x 4 envs, 3 updates.
 
     Bit for bit here: each worker's network batch has 4 rows, where MKL's matrix
     product rounds as it does on the full batch (below 4 rows it takes another
-    kernel and the last bits may differ; the docs say so)."""
+    kernel and the last bits may differ; the docs say so).
+
+    Then worker 0's first env kills its process during the 4th rollout: Ray
+    restarts the worker, retries the call, and the run reaches its budget with
+    one restart counted while worker 1 keeps its process."""
     single_env = toy_envs(None, 0, 8, [])
     single = PPO.from_env(single_env, PPO_CFG)
     train(single, single_env, 3 * 16 * 8)
-    ray_ppo = RayPPO(PPO.from_env(single_env, PPO_CFG), functools.partial(toy_envs, None), 2)
+    marker = tmp_path / "died"
+    factory = functools.partial(toy_envs, (marker, 3 * 16 + 5))
+    ray_ppo = RayPPO(PPO.from_env(single_env, PPO_CFG), factory, 2)
     try:
         train(ray_ppo, None, 3 * 16 * 8)
+        before = ray_ppo.pool.pids()
+        assert ray_ppo.global_step == single.global_step == 3 * 16 * 8
+        a, b = _params(single), _params(ray_ppo.learner)
+        assert all(torch.equal(a[k], b[k]) for k in a), {k: (a[k] - b[k]).abs().max() for k in a}
+        # Learning happened (the comparison is not between two untouched networks).
+        fresh = _params(PPO.from_env(single_env, PPO_CFG))
+        assert any(not torch.equal(a[k], fresh[k]) for k in a)
+        assert ray_ppo.restarts == 0 and not marker.exists()
+        result = train(ray_ppo, None, 5 * 16 * 8)
+        after = ray_ppo.pool.pids()
     finally:
         ray_ppo.close()
-    assert ray_ppo.global_step == single.global_step == 3 * 16 * 8
-    a, b = _params(single), _params(ray_ppo.learner)
-    assert all(torch.equal(a[k], b[k]) for k in a), {k: (a[k] - b[k]).abs().max() for k in a}
-    # Learning happened (the comparison is not between two untouched networks).
-    fresh = _params(PPO.from_env(single_env, PPO_CFG))
-    assert any(not torch.equal(a[k], fresh[k]) for k in a)
-    assert ray_ppo.restarts == 0
-
-
-def check_worker_killed_mid_rollout_is_replaced(tmp_path: Path) -> None:
-    """Worker 0 dies during its second rollout; Ray restarts it, retries the call,
-    and the run reaches its budget with one restart counted."""
-    marker = tmp_path / "died"
-    env = toy_envs(None, 0, 2, [])
-    learner = RayPPO(PPO.from_env(env, PPO_CFG), functools.partial(toy_envs, (marker, 16 + 5)), 2)
-    try:
-        before = learner.pool.pids()
-        result = train(learner, None, 4 * 16 * 2)
-        after = learner.pool.pids()
-    finally:
-        learner.close()
     assert marker.exists()
-    assert result.global_step == 4 * 16 * 2
-    assert learner.restarts == 1
+    assert result.global_step == 5 * 16 * 8
+    assert ray_ppo.restarts == 1
     assert after[0] != before[0] and after[1] == before[1]
 
 
@@ -227,25 +243,27 @@ def test_runs_without_ray_never_import_it() -> None:
     subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)
 
 
+@pytest.mark.slow
+@pytest.mark.timeout(900)  # seconds on an idle machine, minutes on one shared by many jobs
 def test_on_a_local_cluster(
     cluster: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     timings = {}
-    for name, check in (
-        ("equivalence", check_ppo_on_ray_same_parameters),
-        ("maddpg", check_maddpg_on_ray_fills_the_buffer),
-    ):
-        t0 = time.perf_counter()
-        check()
-        timings[name] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    (tmp_path / "kill").mkdir()
-    check_worker_killed_mid_rollout_is_replaced(tmp_path / "kill")
-    timings["kill"] = time.perf_counter() - t0
+    (tmp_path / "ppo").mkdir()
+    check_ppo_on_ray_same_parameters_and_restart(tmp_path / "ppo")
+    timings["ppo"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    check_maddpg_on_ray_fills_the_buffer()
+    timings["maddpg"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     (tmp_path / "cli").mkdir()
     check_race_train_ray(tmp_path / "cli", capsys)
     check_too_many_workers_is_one_line(tmp_path / "cli", capsys)
     timings["cli"] = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    (tmp_path / "jobs").mkdir()
+    check_experiment_jobs_on_ray(tmp_path / "jobs")
+    timings["jobs"] = time.perf_counter() - t0
     check_shutdown_leaves_no_process(cluster)
     print(timings)
