@@ -11,6 +11,7 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
+from racing.envs.copies import RebuiltOnCopy
 from racing.envs.observations import (
     CAMERA_KINDS,
     LIDAR_KINDS,
@@ -30,7 +31,7 @@ from racing.sensing.features import CAR_FEATURE_DIM, FEATURE_BOUND
 from racing.sim.track import Track
 
 
-class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
+class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
     """## Description
 
     N learner cars race in one PyBullet world (default 2, tested up to 4 and
@@ -274,26 +275,3 @@ class MultiCarRaceEnv(ParallelEnv[str, Any, Any]):
 
             self._map = TopDownMap(self.track)
         return np.ascontiguousarray(self._map.draw(core.view)[:, :, ::-1])
-
-    # ------------------------------------------------------------------ copies
-    def __getstate__(self) -> dict[str, Any]:
-        """What a pickle or copy keeps: the options, not the physics server.
-
-        Each env owns one PyBullet client; a copy that shared its id would lose
-        its physics the moment either env is collected. So a pickled or copied
-        env is rebuilt from its options with a client of its own, and starts
-        like a new env: call ``reset`` (the episode in progress is not carried
-        over). That is what vector envs need (SB3's ``SubprocVecEnv``,
-        SuperSuit's ``concat_vec_envs_v1`` and Gymnasium's ``AsyncVectorEnv``
-        send envs to worker processes by pickling them).
-        """
-        return {"spec": self.spec_options, "render_mode": self.render_mode}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(render_mode=state["render_mode"], spec=state["spec"])  # type: ignore[misc]
-
-    def close(self) -> None:
-        """Release the physics client; safe to call twice."""
-        if self.core is not None:
-            self.core.close()
-            self.core = None

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS
+from racing.envs.copies import RebuiltOnCopy
 from racing.envs.observations import (
     CAMERA_KINDS,
     LIDAR_KINDS,
@@ -32,7 +33,7 @@ from racing.sensing.camera_config import CameraConfig
 from racing.sim.track import Track
 
 
-class RaceEnv(gym.Env[Any, Any]):
+class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
     """## Description
 
     A DeepRacer time trial in PyBullet: one DeepRacer-sized car (0.30 x 0.20 m)
@@ -234,29 +235,6 @@ class RaceEnv(gym.Env[Any, Any]):
         ahead = np.array([st.x + 0.6 * math.cos(st.yaw), st.y + 0.6 * math.sin(st.yaw), 0.0])
         direction = ahead - back
         return self._chase.render_rgb(core.world, back, direction / np.linalg.norm(direction))
-
-    # ------------------------------------------------------------------ copies
-    def __getstate__(self) -> dict[str, Any]:
-        """What a pickle or copy keeps: the options, not the physics server.
-
-        Each env owns one PyBullet client; a copy that shared its id would lose
-        its physics the moment either env is collected. So a pickled or copied
-        env is rebuilt from its options with a client of its own, and starts
-        like a new env: call ``reset`` (the episode in progress is not carried
-        over). That is what vector envs need (SB3's ``SubprocVecEnv``,
-        SuperSuit's ``concat_vec_envs_v1`` and Gymnasium's ``AsyncVectorEnv``
-        send envs to worker processes by pickling them).
-        """
-        return {"spec": self.spec_options, "render_mode": self.render_mode}
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__init__(render_mode=state["render_mode"], spec=state["spec"])  # type: ignore[misc]
-
-    def close(self) -> None:
-        """Release the physics client; safe to call twice."""
-        if self.core is not None:
-            self.core.close()
-            self.core = None
 
 
 __all__ = ["DEFAULT_DISCRETE_ACTIONS", "TERM_NAMES", "RaceEnv"]
