@@ -58,10 +58,19 @@ def main() -> None:
     parser.add_argument("--distill-steps", type=int, default=32_768)
     parser.add_argument("--iterations", type=int, default=4)
     parser.add_argument("--episodes", type=int, default=20)
+    parser.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="passed to the teacher's and the student's config (e.g. a smoke test's budget)",
+    )
     args = parser.parse_args()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     race = [sys.executable, "-m", "racing.experiment.cli"]
+    sets = [x for o in args.overrides for x in ("--set", o)]
     steps: dict[str, Any] = {}
     teacher = Path(args.skip_teacher) if args.skip_teacher else out / "teacher"
     if not args.skip_teacher:
@@ -75,6 +84,7 @@ def main() -> None:
                 str(teacher),
                 "--no-progress",
                 "--overwrite",
+                *sets,
             ]
         )
     student = out / "student"
@@ -97,6 +107,7 @@ def main() -> None:
             "16",
             "--batch-size",
             "128",
+            *sets,
         ]
     )
     eval_json = out / "student_eval.json"
