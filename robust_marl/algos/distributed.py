@@ -133,6 +133,7 @@ class PPOWorker:
         }
 
     def close(self) -> None:
+        """Close the worker's env."""
         self.env.close()
 
 
@@ -220,6 +221,7 @@ class RayPPO(_Wrapper):
             self._reset = True
 
     def load(self, path: str | os.PathLike[str]) -> None:
+        """Load a checkpoint; the next setup starts new episodes, as in one process."""
         self.learner.load(path)
         self._seed = None  # as in one process: the next setup starts new episodes
 
@@ -337,6 +339,7 @@ class OffPolicyWorker:
         }
 
     def close(self) -> None:
+        """Close the worker's env."""
         self.env.close()
 
 
@@ -387,6 +390,7 @@ class RayOffPolicy(_Wrapper):
         """Nothing to reset here: every worker starts its own episodes."""
 
     def load(self, path: str | os.PathLike[str]) -> None:
+        """Load a checkpoint into the learner; the next push sends its weights to the workers."""
         self.learner.load(path)
         self._pushed_at = -1
 
@@ -448,5 +452,6 @@ class RayOffPolicy(_Wrapper):
         return StepReport(steps=n, episodes=result["episodes"], metrics=metrics)
 
     def close(self) -> None:
+        """Drop the rollouts still in flight, then end the workers (the cluster stays)."""
         self._pending.clear()
         super().close()

@@ -171,6 +171,7 @@ class WorkerPool:
         return self.get(refs)
 
     def get(self, refs: Any) -> Any:
+        """The results of object references (blocks until they are ready)."""
         return self._ray.get(refs)
 
     def wait_one(self, refs: list[Any]) -> Any:
@@ -179,6 +180,7 @@ class WorkerPool:
         return ready[0]
 
     def pids(self) -> list[int]:
+        """The process id of every worker (a restarted worker has a new one)."""
         return list(self._ray.get([a.pid.remote() for a in self.actors]))
 
     def shutdown(self, timeout: float = 10.0) -> None:
@@ -202,6 +204,7 @@ class Stopwatch:
         self._t = time.perf_counter()
 
     def lap(self, name: str) -> float:
+        """Seconds since the last lap, added to ``name``'s total."""
         now = time.perf_counter()
         dt = now - self._t
         self._t = now
