@@ -27,6 +27,7 @@ class ActionMap:
         kind: str | Sequence[Sequence[float]],
         speed_range: tuple[float, float],
         car: CarSpec,
+        steering_range: tuple[float, float] | None = None,
     ) -> None:
         if isinstance(kind, str) and kind == "continuous":
             lo, hi = speed_range
@@ -34,11 +35,17 @@ class ActionMap:
                 raise RacingError(
                     f"speed_range must satisfy {car.min_speed} <= low < high <= {car.max_speed}, got {speed_range}"
                 )
+            top = car.max_steering_deg
+            s_lo, s_hi = steering_range if steering_range is not None else (-top, top)
+            if not -top <= s_lo < s_hi <= top:
+                raise RacingError(
+                    f"steering_range must satisfy {-top} <= low < high <= {top}, got {steering_range}"
+                )
             self.table: NDArray[np.float64] | None = None
             # Learners want a normalised Box; the physical ranges live here.
-            self.low = np.array([-car.max_steering_deg, lo])
-            self.high = np.array([car.max_steering_deg, hi])
-            self._bounds = (-car.max_steering_deg, float(lo), car.max_steering_deg, float(hi))
+            self.low = np.array([float(s_lo), lo])
+            self.high = np.array([float(s_hi), hi])
+            self._bounds = (float(s_lo), float(lo), float(s_hi), float(hi))
             self.space: spaces.Space[Any] = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         else:
             table = (

@@ -42,7 +42,8 @@ class RaceSpec:
     ``observation``: "camera" (the car's own camera), "state" (the privileged
     vector of :data:`~racing.sensing.features.CAR_FEATURE_NAMES`) or "both".
     ``action_space``: "continuous", "discrete" or a list of (steering, speed) pairs.
-    ``speed_range``: the continuous action's speeds, m/s. ``reward``: a DeepRacer
+    ``speed_range``: the continuous action's speeds, m/s. ``steering_range``: its
+    steering angles, degrees (None: DeepRacer's full [-30, 30]). ``reward``: a DeepRacer
     ``reward_function(params)``, a reward ``.py`` path, a built-in name, or a dict
     of term weights (None: the default weights). ``camera``: a
     :class:`~racing.sensing.camera_config.CameraConfig` or a dict of its fields.
@@ -66,6 +67,7 @@ class RaceSpec:
     observation: ObservationKind = "camera"
     action_space: str | Sequence[Sequence[float]] = "continuous"
     speed_range: tuple[float, float] = (0.5, 3.0)
+    steering_range: tuple[float, float] | None = None
     reward: Any = None
     camera: CameraConfig | dict[str, Any] | None = None
     frame_stack: int = 1
@@ -203,7 +205,13 @@ def build_race(spec: RaceSpec, rewards: Sequence[RewardSpec]) -> BuiltRace:
     track = spec.resolve_track()
     camera = spec.camera_config()
     world = spec.world_config()
-    action_map = ActionMap(spec.action_space, tuple(spec.speed_range), world.car)  # type: ignore[arg-type]
+    steering = None if spec.steering_range is None else tuple(spec.steering_range)
+    action_map = ActionMap(
+        spec.action_space,
+        tuple(spec.speed_range),  # type: ignore[arg-type]
+        world.car,
+        steering,  # type: ignore[arg-type]
+    )
     bots = [make_bot(b, action_map) for b in (spec.bots or [])]
     needs_camera = spec.observation in CAMERA_KINDS or any(
         getattr(b, "observation", "") == "camera" for b in bots

@@ -1,6 +1,7 @@
 """``race``: train, evaluate and watch racing policies from presets.
 
-Sub-commands: ``train``, ``distill``, ``eval``, ``export``, ``presets``, ``tracks``. Every bad input
+Sub-commands: ``train``, ``distill``, ``eval``, ``export``, ``import-deepracer``, ``presets``,
+``tracks``. Every bad input
 (unknown preset key, wrong type, missing file, corrupt checkpoint, ...) ends
 with one ``race: error: ...`` line on stderr and exit code 2; a stop by
 SIGINT/SIGTERM saves a checkpoint and exits with 128 + the signal number.
@@ -31,6 +32,8 @@ examples:
   race eval runs/stage2_fixed_opponent --opponent bot:1.5 --opponent bot:2.0
   race tracks Tokyo_Training_track --preview tokyo.png
   race export runs/demo --onnx actor.onnx         the actor as ONNX, for a car
+  race import-deepracer my-model/ > my.toml       a DeepRacer model folder as a preset
+  race train --deepracer-model my-model/          ... or trained directly
 """
 
 
@@ -54,6 +57,13 @@ def _parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     t.add_argument("--preset", help="preset name (see `race presets`) or path to a .toml file")
+    t.add_argument(
+        "--deepracer-model",
+        type=Path,
+        metavar="DIR",
+        help="train the preset of a DeepRacer model folder (model_metadata.json + "
+        "hyperparameters.json; see `race import-deepracer`)",
+    )
     t.add_argument(
         "--set",
         dest="overrides",
@@ -171,6 +181,22 @@ def _parser() -> argparse.ArgumentParser:
     e.add_argument("--threads", type=int, default=1, help="torch and OpenCV threads (default 1)")
 
     sub.add_parser("presets", help="list the shipped presets")
+    d = sub.add_parser(
+        "import-deepracer",
+        help="print the preset of a DeepRacer model folder (TOML)",
+        description="Turn a DeepRacer model folder (model_metadata.json: action space,\n"
+        "sensors, network; hyperparameters.json: batch size, epochs, learning rate,\n"
+        "entropy, discount, loss type, episodes between training) into a preset:\n"
+        "  race import-deepracer my-model/ > my.toml && race train --preset my.toml",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    d.add_argument("model", type=Path, metavar="DIR", help="the DeepRacer model folder")
+    d.add_argument(
+        "--track",
+        default="reInvent2019_track",
+        help="track to train on (default reInvent2019_track)",
+    )
+
     x = sub.add_parser(
         "export",
         help="export a run's actor as an ONNX graph (for a car)",
@@ -214,9 +240,16 @@ def cmd_train(args: argparse.Namespace) -> int:
             raise PresetError("--resume continues a run as it was: drop --seed and --init-from")
         config = resumed_config(RunPaths(args.out), args.overrides)
     else:
-        if args.preset is None:
+        if args.deepracer_model is not None:
+            if args.preset is not None:
+                raise PresetError("give --preset or --deepracer-model, not both")
+            _, config = _load_imported(
+                args.deepracer_model, "reInvent2019_track", args.overrides, args.seed
+            )
+        elif args.preset is None:
             raise PresetError("race train needs --preset NAME|PATH (see `race presets`)")
-        config = load_preset(args.preset, args.overrides, args.seed)
+        else:
+            config = load_preset(args.preset, args.overrides, args.seed)
         if args.out is None:
             args.out = Path("runs") / config["name"]
     out: Path = args.out
@@ -506,6 +539,27 @@ def _track_mosaic(tracks: list[Any]) -> Any:
     return np.concatenate(rows, axis=0)
 
 
+def _load_imported(model: Path, track: str, overrides: Sequence[str], seed: int | None) -> Any:
+    """The resolved config of a DeepRacer model folder's preset (checked as any preset)."""
+    import tempfile
+
+    from racing.experiment.deepracer_model import preset_toml
+    from racing.experiment.presets import load_preset
+
+    text = preset_toml(model, track)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / f"{model.resolve().name}.toml"
+        path.write_text(text)
+        return text, load_preset(path, overrides, seed)
+
+
+def cmd_import_deepracer(args: argparse.Namespace) -> int:
+    """``race import-deepracer DIR``: the model folder's preset, as TOML on stdout."""
+    text, _ = _load_imported(args.model, args.track, (), None)  # checked as `race train` would
+    sys.stdout.write(text)
+    return 0
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     """``race export``: the run's actor as ONNX."""
     from racing.experiment.export import export_onnx
@@ -522,6 +576,7 @@ COMMANDS = {
     "distill": cmd_distill,
     "eval": cmd_eval,
     "export": cmd_export,
+    "import-deepracer": cmd_import_deepracer,
     "presets": cmd_presets,
     "tracks": cmd_tracks,
 }

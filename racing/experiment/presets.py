@@ -116,6 +116,7 @@ _ENV_VALUE_SPECS: dict[str, Spec] = {
     "track": Scalar(str),
     "action_space": AnyOf(Choice(["continuous", "discrete"]), ListOf(ListOf(Scalar(float), 2))),
     "speed_range": ListOf(Scalar(float), 2),
+    "steering_range": ListOf(Scalar(float), 2),
     "reward": AnyOf(Scalar(str), _REWARD_WEIGHTS),
     "camera": dataclass_table(CameraConfig),
     "lidar": dataclass_table(LidarConfig),
@@ -373,9 +374,10 @@ def check_config(config: dict[str, Any], path: Path) -> None:
             f"{src}: learner {entry.name!r} trains one car; stage 'multicar' needs a multi-agent "
             f"learner ({', '.join(n for n, e in LEARNERS.items() if e.multi_agent)})"
         )
-    if env["action_space"] != "continuous":
+    if env["action_space"] != "continuous" and entry.name != "ppo":
         raise PresetError(
-            f"{src}: env.action_space: learner {entry.name!r} needs 'continuous' actions"
+            f"{src}: env.action_space: learner {entry.name!r} needs 'continuous' actions "
+            "(only 'ppo' learns a discrete action list)"
         )
     positive = {
         "env.max_steps": env["max_steps"],

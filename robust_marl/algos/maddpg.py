@@ -119,6 +119,8 @@ def space_signature(space: spaces.Space) -> Any:
         return {k: space_signature(s) for k, s in sorted(space.spaces.items())}
     if isinstance(space, spaces.Box):
         return {"shape": list(space.shape), "dtype": str(space.dtype)}
+    if isinstance(space, spaces.Discrete):
+        return {"discrete": int(space.n)}
     raise ConfigError(f"unsupported space {space!r}")
 
 

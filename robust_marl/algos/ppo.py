@@ -1,6 +1,8 @@
-"""PPO (Schulman et al. 2017) for continuous actions on Gymnasium vector envs.
+"""PPO (Schulman et al. 2017) for continuous or discrete actions on Gymnasium vector envs.
 
-Gaussian policy with a state-independent log std; clipped surrogate
+Gaussian policy with a state-independent log std for a ``Box`` action space, a
+categorical one over the choices of a ``Discrete`` space (DeepRacer's discrete
+action list); clipped surrogate
 objective, GAE(lambda) advantages, (optionally clipped) value loss, entropy
 bonus, gradient clipping, optional linear learning-rate annealing. Images go
 through the CNN encoder, vectors through an MLP; with
@@ -25,6 +27,7 @@ rescaled to the env's ``Box``.
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -88,6 +91,7 @@ class PPOConfig:
     anneal_lr_steps: int = 0  # > 0: lr falls linearly to 0 over this many env steps
     norm_adv: bool = True
     clip_vloss: bool = True
+    value_loss: str = "mse"  # "mse" or "huber" (DeepRacer's loss_type)
     hidden: tuple[int, ...] = (64, 64)
     cnn: CNNSpec = field(default_factory=CNNSpec)
     shared_encoder: bool = False
@@ -96,6 +100,10 @@ class PPOConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
+        if self.value_loss not in ("mse", "huber"):
+            raise ConfigError(
+                f"PPOConfig.value_loss must be 'mse' or 'huber', got {self.value_loss!r}"
+            )
         for name in ("num_steps", "update_epochs", "num_minibatches"):
             if getattr(self, name) < 1:
                 raise ConfigError(f"PPOConfig.{name} must be >= 1, got {getattr(self, name)}")
@@ -141,13 +149,17 @@ def space_from_signature(sig: Any) -> spaces.Space:
 
 
 class ActorCritic(nn.Module):
-    """Gaussian policy (mean head + free log std) and value head.
+    """Gaussian policy (mean head + free log std) or, with ``discrete``, a categorical
+    one (the head gives ``action_dim`` logits); and a value head.
 
     With ``cfg.critic_obs`` the policy encodes only its own keys and the value
     function only the privileged key (see the module docstring)."""
 
-    def __init__(self, obs_space: spaces.Space, action_dim: int, cfg: PPOConfig) -> None:
+    def __init__(
+        self, obs_space: spaces.Space, action_dim: int, cfg: PPOConfig, discrete: bool = False
+    ) -> None:
         super().__init__()
+        self.discrete = discrete
         self.critic_key = cfg.critic_obs
         pi_space, v_space = split_spaces(obs_space, cfg.critic_obs)
         self.actor_keys: list[str] = []
@@ -177,17 +189,22 @@ class ActorCritic(nn.Module):
         assert isinstance(obs, dict)
         return obs[self.critic_key]
 
-    def dist_and_value(self, obs: ObsTensor) -> tuple[torch.distributions.Normal, torch.Tensor]:
+    def dist_and_value(
+        self, obs: ObsTensor
+    ) -> tuple[torch.distributions.Distribution, torch.Tensor]:
         feat = self.pi_encoder(self.actor_obs(obs))
         v_feat = feat if self.v_encoder is None else self.v_encoder(self.critic_obs(obs))
-        mean = self.pi_head(feat)
-        dist = torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
-        return dist, self.v_head(v_feat).squeeze(-1)
+        return self._dist(self.pi_head(feat)), self.v_head(v_feat).squeeze(-1)
 
-    def dist(self, obs: ObsTensor) -> torch.distributions.Normal:
+    def _dist(self, out: torch.Tensor) -> torch.distributions.Distribution:
+        """The policy distribution of the head's output."""
+        if self.discrete:
+            return torch.distributions.Categorical(logits=out)
+        return torch.distributions.Normal(out, self.log_std.exp().expand_as(out))
+
+    def dist(self, obs: ObsTensor) -> torch.distributions.Distribution:
         """The policy alone (acting needs no value)."""
-        mean = self.mean_action(obs)
-        return torch.distributions.Normal(mean, self.log_std.exp().expand_as(mean))
+        return self._dist(self.pi_head(self.pi_encoder(self.actor_obs(obs))))
 
     def value(self, obs: ObsTensor) -> torch.Tensor:
         if self.v_encoder is None:
@@ -195,7 +212,21 @@ class ActorCritic(nn.Module):
         return self.v_head(self.v_encoder(self.critic_obs(obs))).squeeze(-1)
 
     def mean_action(self, obs: ObsTensor) -> torch.Tensor:
-        return self.pi_head(self.pi_encoder(self.actor_obs(obs)))
+        """The deterministic action: the Gaussian's mean, or the most likely choice."""
+        out = self.pi_head(self.pi_encoder(self.actor_obs(obs)))
+        return out.argmax(-1) if self.discrete else out
+
+    def log_prob(
+        self, dist: torch.distributions.Distribution, action: torch.Tensor
+    ) -> torch.Tensor:
+        """Log-likelihood of a batch of actions (summed over a Gaussian's dimensions)."""
+        if self.discrete:
+            return dist.log_prob(action.reshape(-1).long())
+        return dist.log_prob(action).sum(-1)
+
+    def entropy(self, dist: torch.distributions.Distribution) -> torch.Tensor:
+        """Entropy per observation."""
+        return dist.entropy() if self.discrete else dist.entropy().sum(-1)
 
 
 def _index_obs(obs: ObsTensor, idx: torch.Tensor | slice) -> ObsTensor:
@@ -244,7 +275,12 @@ class PPO:
         self.obs_space = obs_space
         self.action_space = action_space
         self.num_envs = num_envs
-        self.scaler = ActionScaler(action_space)
+        self.discrete = isinstance(action_space, spaces.Discrete)
+        # A Discrete space's choices need no scaling; the scaler's [-1, 1] box stands in.
+        self.scaler = ActionScaler(
+            spaces.Box(-1.0, 1.0, (1,), np.float32) if self.discrete else action_space
+        )
+        self.n_choices = int(action_space.n) if isinstance(action_space, spaces.Discrete) else 0
         self.actor_space, self.critic_space = split_spaces(obs_space, cfg.critic_obs)
         self.batch_size = cfg.num_steps * num_envs
         if self.batch_size < cfg.num_minibatches:
@@ -263,7 +299,8 @@ class PPO:
         """Build the actor-critic and its optimiser (``__init__`` stores the settings;
         subclasses extend this after ``super()``, as in Stable-Baselines3)."""
         cfg = self.config
-        self.net = ActorCritic(self.obs_space, self.scaler.dim, cfg)
+        width = self.n_choices if self.discrete else self.scaler.dim
+        self.net = ActorCritic(self.obs_space, width, cfg, discrete=self.discrete)
         init_module(self.net, self.torch_gen, orthogonal=True)
         with torch.no_grad():  # small last layers: near-zero mean action, calm values
             last = self.net.pi_head.net[-1]
@@ -308,9 +345,31 @@ class PPO:
             t = self._acting_tensor(obs)
             if explore:
                 dist = self.net.dist(t)
-                raw = dist.mean + dist.stddev * self._noise(dist.mean.shape)
+                raw = self._sample(dist)
             else:
                 raw = self.net.mean_action(t)
+        return self._to_env(raw)
+
+    def _sample(
+        self, dist: torch.distributions.Distribution, eps: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """A draw from the policy, from standard-normal noise ``eps`` (the learner's own
+        generator's when None, so that a run is reproducible and a Ray worker can be
+        handed the noise). A categorical draw turns the noise into a uniform (its normal
+        CDF) and takes the choice whose cumulative probability first exceeds it."""
+        if isinstance(dist, torch.distributions.Categorical):
+            probs = dist.probs
+            z = self._noise((*probs.shape[:-1], 1)) if eps is None else eps.reshape(-1, 1)
+            u = 0.5 * (1.0 + torch.erf(z / math.sqrt(2.0)))
+            index = torch.searchsorted(torch.cumsum(probs, -1), u.reshape(-1, 1))
+            return index.reshape(-1).clamp_(max=probs.shape[-1] - 1)
+        noise = self._noise(dist.mean.shape) if eps is None else eps
+        return dist.mean + dist.stddev * noise
+
+    def _to_env(self, raw: torch.Tensor) -> np.ndarray:
+        """Policy actions as the env takes them: choice indices, or the rescaled Box."""
+        if self.discrete:
+            return raw.numpy().astype(np.int64)
         return self.scaler.to_env(raw.numpy())
 
     def _noise(self, shape: torch.Size) -> torch.Tensor:
@@ -369,12 +428,12 @@ class PPO:
             obs_list.append(self._obs)
             with torch.no_grad():
                 dist, value = self.net.dist_and_value(self._obs)
-                eps = self._noise(dist.mean.shape) if noise is None else noise[t]
-                raw = dist.mean + dist.stddev * eps
-                logps[t] = dist.log_prob(raw).sum(-1)
-            actions[t] = raw
+                eps = None if noise is None else noise[t]
+                raw = self._sample(dist, eps)
+                logps[t] = self.net.log_prob(dist, raw)
+            actions[t] = raw.reshape(E, -1).float()
             values[t] = value
-            next_obs, rew, term, trunc, info = env.step(self.scaler.to_env(raw.numpy()))
+            next_obs, rew, term, trunc, info = env.step(self._to_env(raw))
             rew = np.asarray(rew, dtype=np.float64)
             term, trunc = np.asarray(term, bool), np.asarray(trunc, bool)
             self._ep_return += rew
@@ -461,7 +520,7 @@ class PPO:
             for start in range(0, mb * cfg.num_minibatches, mb):
                 idx = perm[start : start + mb]
                 dist, value = self.net.dist_and_value(_index_obs(data["obs"], idx))
-                logp = dist.log_prob(data["actions"][idx]).sum(-1)
+                logp = self.net.log_prob(dist, data["actions"][idx])
                 log_ratio = logp - data["logp"][idx]
                 ratio = log_ratio.exp()
                 adv = data["adv"][idx]
@@ -471,13 +530,14 @@ class PPO:
                     -adv * ratio, -adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
                 ).mean()
                 ret = data["returns"][idx]
+                v_err = self._value_error(value, ret)
                 if cfg.clip_vloss:
                     old_v = data["values"][idx]
                     v_clip = old_v + (value - old_v).clamp(-cfg.clip_coef, cfg.clip_coef)
-                    v_loss = 0.5 * torch.max((value - ret) ** 2, (v_clip - ret) ** 2).mean()
+                    v_loss = torch.max(v_err, self._value_error(v_clip, ret)).mean()
                 else:
-                    v_loss = 0.5 * ((value - ret) ** 2).mean()
-                entropy = dist.entropy().sum(-1).mean()
+                    v_loss = v_err.mean()
+                entropy = self.net.entropy(dist).mean()
                 loss = pg - cfg.ent_coef * entropy + cfg.vf_coef * v_loss
                 self.opt.zero_grad(set_to_none=True)
                 loss.backward()
@@ -495,8 +555,15 @@ class PPO:
         self.updates += 1
         out = {f"losses/{k}": float(np.mean(v)) for k, v in stats.items()}
         out["charts/learning_rate"] = self.opt.param_groups[0]["lr"]
-        out["charts/action_std"] = self.net.log_std.detach().exp().mean().item()
+        if not self.discrete:
+            out["charts/action_std"] = self.net.log_std.detach().exp().mean().item()
         return out
+
+    def _value_error(self, value: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+        """Per-sample value loss: half the squared error, or the Huber loss (delta 1)."""
+        if self.config.value_loss == "huber":
+            return nn.functional.smooth_l1_loss(value, target, reduction="none", beta=1.0)
+        return 0.5 * (value - target) ** 2
 
     def advance(self, env: VectorEnv) -> StepReport:
         """One rollout and one PPO update."""

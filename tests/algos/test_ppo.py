@@ -2,6 +2,7 @@
 
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
@@ -131,3 +132,37 @@ def test_learning_rate_anneals_linearly() -> None:
         assert learner.global_step == steps
     # The lr is set before each update from the steps collected so far.
     assert lrs == pytest.approx([1e-3 * max(0.0, 1 - s / 128) for s in (32, 64, 96, 128, 160)])
+
+
+class _Choices(gym.ActionWrapper):
+    """ReachTargetEnv driven through a table of moves, as DeepRacer's discrete action list."""
+
+    MOVES = (-0.25, -0.1, -0.02, 0.0, 0.02, 0.1, 0.25)
+
+    def __init__(self) -> None:
+        super().__init__(ReachTargetEnv())
+        self.action_space = gym.spaces.Discrete(len(self.MOVES))
+
+    def action(self, action: object) -> np.ndarray:
+        return np.array([self.MOVES[int(np.asarray(action))]], np.float32)
+
+
+def test_ppo_learns_with_a_discrete_action_list() -> None:
+    env = make_vector_env([_Choices] * 8)
+    learner = PPO.from_env(env, reach_cfg(seed=1))
+    ev = _Choices()
+
+    def fraction() -> float:
+        best = 0.0
+        for k in range(50):
+            ev.reset(seed=EVAL_SEEDS + k)
+            best += ev.unwrapped.optimal_return()
+        return sum(e["return"] for e in gym_episodes(learner, ev, 50, EVAL_SEEDS)) / best
+
+    before = fraction()
+    action = learner.act(np.zeros(2, np.float32))
+    assert action.dtype == np.int64 and 0 <= int(action) < len(_Choices.MOVES)
+    train(learner, env, total_steps=20_480)
+    after = fraction()
+    assert before < 0.8
+    assert after >= 0.9, f"discrete PPO reached {after:.3f} of optimal (moves are a grid)"
