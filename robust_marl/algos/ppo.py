@@ -359,7 +359,11 @@ class PPO:
         CDF) and takes the choice whose cumulative probability first exceeds it."""
         if isinstance(dist, torch.distributions.Categorical):
             probs = dist.probs
-            z = self._noise((*probs.shape[:-1], 1)) if eps is None else eps.reshape(-1, 1)
+            z = (
+                self._noise(torch.Size((*probs.shape[:-1], 1)))
+                if eps is None
+                else eps.reshape(-1, 1)
+            )
             u = 0.5 * (1.0 + torch.erf(z / math.sqrt(2.0)))
             index = torch.searchsorted(torch.cumsum(probs, -1), u.reshape(-1, 1))
             return index.reshape(-1).clamp_(max=probs.shape[-1] - 1)
