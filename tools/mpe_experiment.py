@@ -5,13 +5,24 @@ Scenarios (reward terms from :class:`robust_marl.common.mpe_terms.MPETerms`):
 * ``simple_spread`` (cooperative navigation, 2 agents, 2 landmarks): terms
   ``cover`` and ``collide``; nominal = mpe2's reward ``0.5 cover + 0.5 collide``;
   the uncertainty set of both agents is the hull of the nominal weighting and
-  two arenas, ``coverage`` (cover 1, collide 0.1) and ``safety`` (cover 0.2,
-  collide 2);
+  two arenas, ``coverage`` (cover 1, collide 0.1) and ``safety`` (cover 0.25,
+  collide 10);
 * ``simple_adversary`` (physical deception, 2 good agents, 1 adversary): terms
   ``goal`` and ``deceive``; nominal = mpe2's reward (goal 1, deceive 1); the
-  good agents' set is the hull of the nominal and two arenas, ``reach`` (goal 1,
-  deceive 0.2) and ``decoy`` (goal 0.4, deceive 1.5); the adversary's reward is
-  certain (its own distance to the goal) in every method.
+  good agents' set is the hull of the nominal and two arenas, ``reach`` (goal
+  1.5, deceive 1) and ``calm`` (goal 0.5, deceive 0.5); the adversary's reward
+  is certain (its own distance to the goal) in every method.
+
+Why these arenas. With ``goal < 0 < deceive`` (or ``cover``, ``collide`` both
+<= 0 but of very different sizes), an arena that weights the negative term more
+and the other less is the worst one for *every* policy, and the robust problem
+collapses to training on that arena. The first design (spread: safety = cover
+0.2, collide 2) was like that: on seed 0 the coverage arena was the worst for
+all four methods (results in ``docs/results/mpe_robust.md``). Here the worst
+arena depends on the policy: on spread the safety arena is the worse one when
+collisions per step exceed about 0.095 x the coverage distance; on adversary
+the reach arena is the worse one when the good agents' distance to the goal
+exceeds half the adversary's.
 
 Methods, all with the same hyper-parameters, env steps and updates: ``maddpg``
 (trained on the nominal reward), ``robust`` (the robust learner over the hull),
@@ -63,11 +74,11 @@ from robust_marl.robust.weight_sets import WeightSet, make_weight_set
 ARENAS: dict[str, dict[str, dict[str, float]]] = {
     "simple_spread": {
         "coverage": {"cover": 1.0, "collide": 0.1},
-        "safety": {"cover": 0.2, "collide": 2.0},
+        "safety": {"cover": 0.25, "collide": 10.0},
     },
     "simple_adversary": {
-        "reach": {"goal": 1.0, "deceive": 0.2},
-        "decoy": {"goal": 0.4, "deceive": 1.5},
+        "reach": {"goal": 1.5, "deceive": 1.0},
+        "calm": {"goal": 0.5, "deceive": 0.5},
     },
 }
 ENV_KW: dict[str, dict[str, Any]] = {
@@ -220,6 +231,7 @@ def main() -> None:
     p.add_argument("--jobs", type=int, default=1, help="(method, seed) jobs in parallel")
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--train-every", type=int, default=4)
+    p.add_argument("--learning-starts", type=int, default=1_000)
     p.add_argument("--eval-episodes", type=int, default=50)
     p.add_argument("--nature-episodes", type=int, default=50)
     p.add_argument("--nature-steps", type=int, default=300)
@@ -233,7 +245,7 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     learner = dict(
         gamma=0.95, tau=0.01, actor_lr=1e-3, critic_lr=1e-3, buffer_size=100_000,
-        learning_starts=1_000, noise_std=0.1, actor_hidden=(64, 64), critic_hidden=(64, 64),
+        learning_starts=args.learning_starts, noise_std=0.1, actor_hidden=(64, 64), critic_hidden=(64, 64),
         critic_input="state",
     )  # fmt: skip
     settings = Settings(

@@ -1,30 +1,35 @@
-"""Racing experiment of issue 5: MADDPG vs robust MADDPG when the reward changes.
+"""The arena experiment (issue 15): per-arena MADDPG, nominal MADDPG and the robust learner.
 
-Stage 3, two cars on their state vectors, critics (and natures) on the
-god-camera ``state()``. The env, the learner hyper-parameters and the
-uncertainty set come from the presets ``stage3_multicar_maddpg`` /
-``stage3_multicar_robust`` (a hull of three arena rewards, progress-heavy,
-centre-line-heavy and collision-averse, plus the nominal reward); only the
-budget is set here. Both methods get the same env steps and updates, for
-``--seeds`` seeds each. Every trained pair of policies is then scored by
+The slides' question: "what if different multi-car arenas use different
+customised rewards?" Stage 3, two cars on their state vectors. The K arenas are
+the vertices of the ``stage3_multicar_robust`` preset's hull (progress-heavy,
+centre-line-heavy, collision-averse; the nominal reward is a vertex too).
+Methods, all with the robust preset's MADDPG settings, the same env steps and
+updates:
+
+* ``maddpg``: MADDPG on the nominal reward;
+* ``arena_<name>``: MADDPG on that arena's reward (each the equilibrium policy
+  of its own arena);
+* ``robust``: the robust learner over the hull.
+
+Every trained pair of cars is scored by
 :func:`robust_marl.robust.evaluation.robust_evaluate` on the same evaluation
-episodes: nominal return, each arena's return, the worst arena (worst fixed
-reward of the hull), the exact state-dependent worst case and a nature
-trained against the frozen policies, plus completion % and collisions.
+episodes: its return in every arena (hull vertex), the worst fixed arena, the
+exact state-wise worst, a trained nature, completion % and collisions. With
+``--cross-play`` also every ordered pair of methods in one race (car 0 from
+one method, car 1 from the other, the same seed), scored in every arena.
 
-Per seed a number is the mean over evaluation episodes and both cars; the
-table gives the mean over seeds and a 95% Student-t interval (n = seeds).
+Per seed a number is the mean over evaluation episodes and both cars (car 0
+only in cross-play); tables give the mean over seeds, a 95% Student-t interval
+and a paired t-test of the robust learner against each other method.
 
-    .venv/bin/python tools/robust_experiment.py [--steps 15000] [--seeds 3] [--jobs 2]
-        [--batch-size 128] [--out runs/robust_experiment]
+    python tools/robust_experiment.py --seeds 5 --steps 15000 --jobs 2 [--cross-play]
+        [--hidden 256] [--batch-size 128] [--out runs/robust_experiment]
 
-The defaults should take about 30-40 minutes on this 2-core machine (two runs
-at a time; with the presets of 00:40 UTC, 256x256 networks and an update per
-step, about 30 ms (MADDPG) and 45 ms (robust) per env step once updates start,
-while other work shares the CPU). ``--steps 5000`` took about 8 minutes.
-
-Writes ``results.json``, ``table.md`` and ``plot.png`` under ``--out`` and
-prints the JSON summary.
+Each (method, seed) job is a plain function (:func:`train_job`), so any
+dispatcher can run it; run again with the same ``--out`` to resume a
+half-finished experiment; ``--summarise-only`` rebuilds ``results.json``,
+``table.md`` and ``plot.png`` from the finished jobs.
 """
 
 from __future__ import annotations
@@ -35,7 +40,6 @@ import json
 import os
 import time
 import tomllib
-from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -48,100 +52,149 @@ from racing import make_env
 from racing.rewards.terms import TERM_NAMES
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.training import MetricsLogger, train
-from robust_marl.robust.evaluation import mean_ci95, robust_evaluate
+from robust_marl.robust.evaluation import robust_evaluate
+from robust_marl.robust.experiments import (
+    MixedTeam,
+    job_dir,
+    run_jobs,
+    summarise,
+    summary_table,
+    write_json,
+)
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
 from robust_marl.robust.weight_sets import make_weight_set
 
 ROOT = Path(__file__).resolve().parent.parent
-PRESETS = {
-    "maddpg": ROOT / "presets" / "stage3_multicar_maddpg.toml",
-    "robust": ROOT / "presets" / "stage3_multicar_robust.toml",
-}
+PRESET = ROOT / "presets" / "stage3_multicar_robust.toml"
 INFO_KEYS = ("completion_pct", "crash_count", "offtrack_count")
 
 
-def read_presets() -> dict[str, dict[str, Any]]:
-    """Both presets, read once when the experiment starts (every run uses this snapshot,
-    so editing a preset during the experiment cannot mix settings between runs)."""
-    out = {}
-    for method, path in PRESETS.items():
-        with path.open("rb") as fh:
-            out[method] = tomllib.load(fh)
-    if out["maddpg"]["env"] != out["robust"]["env"]:
-        raise ValueError("the maddpg and robust presets must use the same env")
-    return out
+@dataclasses.dataclass
+class Settings:
+    """Everything a job needs (picklable): the preset snapshot and this run's budget."""
+
+    preset: dict[str, Any]
+    steps: int
+    batch_size: int
+    hidden: int
+    learning_starts: int
+    episode_steps: int
+    eval_episodes: int
+    nature_episodes: int
+    nature_steps: int
+    eval_seed: int
+    log_every: int
+    out: str
 
 
-def env_options(args: argparse.Namespace) -> dict[str, Any]:
-    """The presets' env, with this run's episode length."""
-    opts = dict(args.presets["robust"]["env"])
-    opts["max_steps"] = args.episode_steps
+def read_preset() -> dict[str, Any]:
+    """The robust preset, read once when the experiment starts (every job uses this
+    snapshot, so editing the preset during the experiment cannot mix settings)."""
+    with PRESET.open("rb") as fh:
+        return tomllib.load(fh)
+
+
+def arenas(s: Settings) -> dict[str, dict[str, float]]:
+    """The hull's vertices by name (the nominal reward is added as a vertex too)."""
+    return dict(s.preset["learner"]["uncertainty"]["vertices"])
+
+
+def env_options(s: Settings, method: str = "maddpg") -> dict[str, Any]:
+    """The preset's env with this run's episode length; an arena's reward for ``arena_*``."""
+    opts = dict(s.preset["env"])
+    opts["max_steps"] = s.episode_steps
+    if method.startswith("arena_"):
+        opts["reward"] = dict(arenas(s)[method.removeprefix("arena_")])
     return opts
 
 
-def uncertainty(args: argparse.Namespace) -> dict[str, Any]:
-    return dict(args.presets["robust"]["learner"]["uncertainty"])
+def hull(s: Settings) -> Any:
+    return make_weight_set(s.preset["learner"]["uncertainty"], TERM_NAMES, env_options(s)["reward"])
 
 
-def build_learner(method: str, env: Any, seed: int, args: argparse.Namespace) -> MADDPG:
-    opts = {k: v for k, v in args.presets[method]["learner"].items() if k != "name"}
-    maddpg_fields = {f.name for f in dataclasses.fields(MADDPGConfig)}
-    common = {k: v for k, v in opts.items() if k in maddpg_fields}
-    common["seed"] = seed
-    common["batch_size"] = args.batch_size
-    if method == "maddpg":
-        # Every MADDPG setting of the robust run (rates, TD3's fixes, sizes): the only
-        # difference is the reward model.
-        robust_opts = args.presets["robust"]["learner"]
-        common.update({k: v for k, v in robust_opts.items() if k in maddpg_fields})
-        common["seed"] = seed
-        common["batch_size"] = args.batch_size
+def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
+    opts = {k: v for k, v in s.preset["learner"].items() if k != "name"}
+    fields = {f.name for f in dataclasses.fields(MADDPGConfig)}
+    common = {k: v for k, v in opts.items() if k in fields}
+    common.update(
+        seed=seed, batch_size=s.batch_size, learning_starts=s.learning_starts,
+        actor_hidden=(s.hidden, s.hidden), critic_hidden=(s.hidden, s.hidden),
+    )  # fmt: skip
+    if method != "robust":
+        # Every MADDPG setting of the robust run: the only difference is the reward model.
         return MADDPG.from_env(env, MADDPGConfig(**common))
-    extra = {k: v for k, v in opts.items() if k not in maddpg_fields}
+    extra = {k: v for k, v in opts.items() if k not in fields}
     cfg = RobustMADDPGConfig(
-        **common, **extra, term_names=TERM_NAMES, nominal_weights=env_options(args)["reward"]
-    )
+        **common, **extra, term_names=TERM_NAMES, nominal_weights=env_options(s)["reward"],
+        term_critic_hidden=(s.hidden, s.hidden),
+    )  # fmt: skip
     return RobustMADDPG.from_env(env, cfg)
 
 
-def run_one(method: str, seed: int, args: argparse.Namespace) -> dict[str, Any]:
-    """Train one learner, then evaluate it robustly; returns the evaluation table."""
+def evaluate(policy: Any, s: Settings, seed: int, agents: list[str] | None, nature: bool) -> Any:
+    env: Any = make_env("multicar", **env_options(s))
+    try:
+        ws = hull(s)
+        return robust_evaluate(
+            policy, env, dict.fromkeys(agents or env.possible_agents, ws),
+            episodes=s.eval_episodes, seed=s.eval_seed,
+            nature_episodes=s.nature_episodes if nature else 0,
+            nature_seed=s.eval_seed + 10_000, nature_steps=s.nature_steps,
+            info_keys=INFO_KEYS, torch_seed=seed,
+        )  # fmt: skip
+    finally:
+        env.close()
+
+
+def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
+    """Train one (method, seed), save it, evaluate it in every arena; a plain function."""
     torch.set_num_threads(1)
-    out = Path(args.out) / f"{method}_s{seed}"
+    out = job_dir(s.out, method, seed)
     out.mkdir(parents=True, exist_ok=True)
-    env = make_env("multicar", **env_options(args))
-    learner = build_learner(method, env, seed, args)
+    env = make_env("multicar", **env_options(s, method))
+    learner = build_learner(method, env, seed, s)
     (out / "metrics.jsonl").unlink(missing_ok=True)
-    logger = MetricsLogger(every=args.log_every, path=out / "metrics.jsonl")
+    logger = MetricsLogger(every=s.log_every, path=out / "metrics.jsonl")
     t0 = time.perf_counter()
-    train(learner, env, args.steps, callbacks=[logger])
+    train(learner, env, s.steps, callbacks=[logger])
     train_s = time.perf_counter() - t0
     learner.save(out / "final.pt", include_buffer=False)
     env.close()
-    ws = make_weight_set(uncertainty(args), TERM_NAMES, env_options(args)["reward"])
-    eval_env: Any = make_env("multicar", **env_options(args))
     t1 = time.perf_counter()
-    result = robust_evaluate(
-        learner, eval_env, dict.fromkeys(eval_env.possible_agents, ws),
-        episodes=args.eval_episodes, seed=args.eval_seed, nature_episodes=args.nature_episodes,
-        nature_seed=args.eval_seed + 10_000, nature_steps=args.nature_steps,
-        info_keys=INFO_KEYS, torch_seed=seed,
-    )  # fmt: skip
-    eval_env.close()
+    result = evaluate(learner, s, seed, None, nature=True)
+    result["eval_seed"] = result.pop("seed")
     result.update(
-        method=method, seed=seed, train_seconds=train_s, eval_seconds=time.perf_counter() - t1,
+        train_seconds=train_s, eval_seconds=time.perf_counter() - t1,
         updates=learner.updates, steps=learner.global_step,
         curve=[
             {"step": r["global_step"], "return": r.get("charts/episodic_return")}
             for r in logger.rows
         ],
     )  # fmt: skip
-    (out / "eval.json").write_text(json.dumps(result, indent=1))
     return result
 
 
-def per_seed_value(result: dict[str, Any], metric: str) -> float:
-    """Mean over cars of one metric (``nominal``, ``points/<name>``, ``info/<key>``, ...)."""
+def cross_job(pair: str, seed: int, s: Settings) -> dict[str, Any]:
+    """Cross-play ``row~col``: car 0 from ``row``'s run, car 1 from ``col``'s (same seed)."""
+    torch.set_num_threads(1)
+    row, col = pair.split("~")
+    env: Any = make_env("multicar", **env_options(s))
+    learners = {
+        m: (RobustMADDPG if m == "robust" else MADDPG).from_checkpoint(
+            job_dir(s.out, m, seed) / "final.pt", env
+        )
+        for m in (row, col)
+    }
+    first, *rest = env.possible_agents
+    env.close()
+    team = MixedTeam({first: learners[row], **{a: learners[col] for a in rest}})
+    result = evaluate(team, s, seed, [first], nature=False)
+    result["eval_seed"] = result.pop("seed")
+    return result
+
+
+def per_seed(result: dict[str, Any], metric: str) -> float:
+    """Mean over the scored cars of one metric (``nominal``, ``points/<name>``, ``info/<key>``)."""
     vals = []
     for row in result["agents"].values():
         if metric.startswith("points/"):
@@ -153,80 +206,47 @@ def per_seed_value(result: dict[str, Any], metric: str) -> float:
     return float(np.mean(vals))
 
 
-def summarise(results: list[dict[str, Any]]) -> dict[str, Any]:
-    points = sorted(next(iter(results[0]["agents"].values()))["points"])
-    metrics = ["nominal", "worst_fixed", "stepwise_worst", "nature"]
-    metrics += [f"points/{p}" for p in points] + [f"info/{k}" for k in INFO_KEYS]
-    summary: dict[str, Any] = {}
-    for method in ("maddpg", "robust"):
-        rs = [r for r in results if r["method"] == method]
-        summary[method] = {m: mean_ci95([per_seed_value(r, m) for r in rs]) for m in metrics}
-        summary[method]["seeds"] = [r["seed"] for r in rs]
-        summary[method]["train_minutes"] = mean_ci95([r["train_seconds"] / 60 for r in rs])
-    return summary
+def labels_for(s: Settings, nature: bool = True) -> dict[str, str]:
+    out = {
+        "nominal": "nominal return",
+        "worst_fixed": "worst fixed arena",
+        "stepwise_worst": "exact state-wise worst",
+    }
+    if nature:
+        out["nature"] = "trained-nature worst"
+    out.update({f"points/{a}": f"arena: {a}" for a in [*arenas(s), "nominal"]})
+    out.update(
+        {
+            "info/completion_pct": "completion %",
+            "info/crash_count": "collisions / episode",
+            "info/offtrack_count": "off-track / episode",
+        }
+    )
+    return out
 
 
-LABELS = {
-    "nominal": "nominal return",
-    "worst_fixed": "worst arena (hull vertex) return",
-    "stepwise_worst": "exact state-wise worst return",
-    "nature": "trained-nature return",
-    "info/completion_pct": "completion %",
-    "info/crash_count": "collisions / episode",
-    "info/offtrack_count": "off-track / episode",
-}
-
-
-def fmt(x: dict[str, Any]) -> str:
-    half = "n/a" if x["ci95"] is None else f"{x['ci95']:.2f}"
-    return f"{x['mean']:.2f} ± {half}"
-
-
-def table_md(summary: dict[str, Any], args: argparse.Namespace) -> str:
-    metrics = [m for m in summary["maddpg"] if isinstance(summary["maddpg"][m], dict)]
-    metrics = [m for m in metrics if m not in ("train_minutes",)]
-    lines = [
-        f"Stage 3, 2 state cars, {args.steps} env steps per run (batch {args.batch_size}), "
-        f"{len(summary['maddpg']['seeds'])} "
-        f"seeds per method, {args.eval_episodes} evaluation episodes of at most "
-        f"{args.episode_steps} steps; mean over seeds ± 95% t-interval half-width.",
-        "",
-        "| metric | MADDPG (nominal reward) | robust MADDPG (hull) |",
-        "|---|---|---|",
-    ]
-    for m in metrics:
-        label = LABELS.get(m, m.replace("points/", "arena: "))
-        lines.append(f"| {label} | {fmt(summary['maddpg'][m])} | {fmt(summary['robust'][m])} |")
-    return "\n".join(lines) + "\n"
-
-
-def plot(summary: dict[str, Any], path: Path) -> None:
+def plot(summary: dict[str, Any], labels: dict[str, str], path: Path) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    returns = [m for m in summary["maddpg"] if m in LABELS and not m.startswith("info/")]
-    returns += [m for m in summary["maddpg"] if m.startswith("points/")]
-    infos = [m for m in summary["maddpg"] if m.startswith("info/")]
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.5), gridspec_kw={"width_ratios": [3, 1]})
-    for ax, ms in ((axes[0], returns), (axes[1], infos)):
-        x = np.arange(len(ms))
-        for k, (method, color) in enumerate((("maddpg", "tab:blue"), ("robust", "tab:orange"))):
-            means = [summary[method][m]["mean"] for m in ms]
-            errs = [summary[method][m]["ci95"] or 0.0 for m in ms]
-            ax.bar(x + (k - 0.5) * 0.38, means, 0.38, yerr=errs, capsize=3, color=color,
-                   label="MADDPG" if method == "maddpg" else "robust MADDPG")  # fmt: skip
-        ax.set_xticks(x)
-        ax.set_xticklabels(
-            [LABELS.get(m, m.replace("points/", "arena: ")) for m in ms],
-            rotation=30, ha="right", fontsize=8,
-        )  # fmt: skip
-        ax.axhline(0, color="k", lw=0.5)
-    axes[0].set_ylabel("episode return (mean over seeds, 95% CI)")
-    axes[0].legend()
-    axes[0].set_title("Returns under the nominal, each arena's and the worst-case reward")
-    axes[1].set_title("Race statistics")
+    methods = list(summary["methods"])
+    keys = [k for k in labels if not k.startswith("info/")]
+    fig, ax = plt.subplots(figsize=(12, 4.5))
+    width = 0.8 / len(methods)
+    x = np.arange(len(keys))
+    for k, m in enumerate(methods):
+        means = [summary["methods"][m][key]["mean"] for key in keys]
+        errs = [summary["methods"][m][key]["ci95"] or 0.0 for key in keys]
+        ax.bar(x + (k - (len(methods) - 1) / 2) * width, means, width, yerr=errs, capsize=3,
+               label=m)  # fmt: skip
+    ax.set_xticks(x)
+    ax.set_xticklabels([labels[k] for k in keys], rotation=20, ha="right", fontsize=8)
+    ax.set_ylabel("episode return (mean over seeds, 95% CI)")
+    ax.set_title("Arena experiment: every policy in every arena")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -235,49 +255,80 @@ def plot(summary: dict[str, Any], path: Path) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--steps", type=int, default=15_000, help="env steps per training run")
-    p.add_argument(
-        "--batch-size", type=int, default=128, help="replay batch (the presets say 256; "
-        "128 halves the update cost on this 2-core machine)",
-    )  # fmt: skip
-    p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--jobs", type=int, default=2, help="training runs in parallel (processes)")
+    p.add_argument("--batch-size", type=int, default=128)
+    p.add_argument("--hidden", type=int, default=256, help="width of every network's 2 layers")
+    p.add_argument("--learning-starts", type=int, default=2_000)
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--jobs", type=int, default=2, help="(method, seed) jobs in parallel")
     p.add_argument("--episode-steps", type=int, default=300, help="env max_steps per episode")
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--nature-episodes", type=int, default=5)
     p.add_argument("--nature-steps", type=int, default=300)
     p.add_argument("--eval-seed", type=int, default=50_000)
     p.add_argument("--log-every", type=int, default=2_000)
+    p.add_argument("--cross-play", action="store_true")
     p.add_argument("--out", default="runs/robust_experiment")
-    p.add_argument(
-        "--summarise-only", action="store_true",
-        help="no training: rebuild results.json, table.md and plot.png from the runs' eval.json",
-    )  # fmt: skip
+    p.add_argument("--summarise-only", action="store_true")
     args = p.parse_args()
     if args.seeds < 1 or args.steps < 1:
         raise SystemExit("--seeds and --steps must be >= 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    args.presets = read_presets()
-    jobs = [(m, s) for s in range(args.seeds) for m in ("maddpg", "robust")]
+    s = Settings(
+        read_preset(), args.steps, args.batch_size, args.hidden, args.learning_starts,
+        args.episode_steps, args.eval_episodes, args.nature_episodes, args.nature_steps,
+        args.eval_seed, args.log_every, str(out),
+    )  # fmt: skip
+    methods = ["maddpg", "robust", *(f"arena_{a}" for a in arenas(s) if a != "nominal")]
+    jobs = [(m, seed) for seed in range(args.seeds) for m in methods]
     t0 = time.perf_counter()
     if args.summarise_only:
-        found = [out / f"{m}_s{s}" / "eval.json" for m, s in jobs]
-        results = [json.loads(f.read_text()) for f in found if f.is_file()]
-        if not {r["method"] for r in results} >= {"maddpg", "robust"}:
-            raise SystemExit(f"--summarise-only: need eval.json of both methods under {out}")
-        args.steps = int(results[0]["steps"])
+        paths = [job_dir(out, m, seed) / "result.json" for m, seed in jobs]
+        results = [json.loads(f.read_text()) for f in paths if f.is_file()]
     else:
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            futures = [pool.submit(run_one, m, s, args) for m, s in jobs]
-            results = [f.result() for f in futures]
-    summary = summarise(results)
-    summary["wall_minutes"] = (time.perf_counter() - t0) / 60
-    summary["args"] = vars(args)
-    (out / "results.json").write_text(json.dumps({"summary": summary, "runs": results}, indent=1))
-    (out / "table.md").write_text(table_md(summary, args))
-    plot(summary, out / "plot.png")
-    print(json.dumps(summary, indent=1))
-    print(table_md(summary, args))
+        results = run_jobs(train_job, jobs, s, out, args.jobs)
+    labels = labels_for(s)
+    summary = summarise(results, methods, list(labels), per_seed, reference="robust")
+    table = (
+        f"Stage 3, 2 state cars, {args.steps} env steps per run (batch {args.batch_size}, "
+        f"{args.hidden}x{args.hidden} networks), {args.eval_episodes} evaluation episodes of at "
+        f"most {args.episode_steps} steps; per seed the mean over episodes and both cars, then "
+        "the mean over seeds ± 95% t-interval; last columns: robust minus each method, paired "
+        "t-test over seeds.\n\n" + summary_table(summary, labels, {}, "robust")
+    )
+    cross_summary = None
+    if args.cross_play:
+        pairs = [f"{a}~{b}" for a in methods for b in methods if a != b]
+        cjobs = [(pr, seed) for seed in range(args.seeds) for pr in pairs]
+        cross = run_jobs(cross_job, cjobs, s, out / "cross", args.jobs)
+        clabels = labels_for(s, nature=False)
+        cross_summary = summarise(cross, pairs, list(clabels), per_seed, reference=pairs[0])
+        cross_summary.pop("paired")
+        table += "\nCross-play (row~col: car 0 from row, car 1 from col; car 0's numbers):\n\n"
+        keys = [k for k in clabels if not k.startswith("info/crash")]
+        table += "| team | " + " | ".join(clabels[k] for k in keys) + " |\n"
+        table += "|" + "---|" * (len(keys) + 1) + "\n"
+        for pr, vals in cross_summary["methods"].items():
+            cells = [f"{vals[k]['mean']:.1f} ± {vals[k]['ci95'] or 0:.1f}" for k in keys]
+            table += f"| {pr} | " + " | ".join(cells) + " |\n"
+    meta = {
+        "wall_minutes_this_invocation": (time.perf_counter() - t0) / 60,
+        "load_average": os.getloadavg(),
+        "train_minutes": {
+            m: float(np.mean([r["train_seconds"] for r in results if r["method"] == m]) / 60)
+            for m in methods if any(r["method"] == m for r in results)
+        },
+        "settings": {k: v for k, v in dataclasses.asdict(s).items() if k != "preset"},
+        "preset": s.preset,
+    }  # fmt: skip
+    write_json(
+        out / "results.json",
+        {"meta": meta, "summary": summary, "cross_play": cross_summary, "runs": results},
+    )
+    (out / "table.md").write_text(table)
+    plot(summary, labels, out / "plot.png")
+    print(table)
+    print(json.dumps({k: v for k, v in meta.items() if k != "preset"}, indent=1))
 
 
 if __name__ == "__main__":

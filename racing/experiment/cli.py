@@ -178,6 +178,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     e.add_argument("--video", type=Path, metavar="OUT.mp4", help="write the first episode as MP4")
     e.add_argument("--json", type=Path, help="where to write the JSON (default RUN/eval/eval.json)")
+    e.add_argument(
+        "--nature-episodes",
+        type=int,
+        help="robust runs: episodes (seeds SEED + 10000 + k) a nature is trained on against the "
+        "frozen policy before it scores the evaluation episodes (default: --episodes; 0: none)",
+    )
     e.add_argument("--threads", type=int, default=1, help="torch and OpenCV threads (default 1)")
 
     sub.add_parser("presets", help="list the shipped presets")
@@ -399,10 +405,11 @@ def _opponents(specs: Sequence[str]) -> list[Any]:
 def cmd_eval(args: argparse.Namespace) -> int:
     """``race eval``: evaluate a run's checkpoint, print a table, write eval.json (and video)."""
     from racing.experiment.envs import make_eval_env
-    from racing.experiment.evaluate import robust_returns, robust_table, run_evaluation
+    from racing.experiment.evaluate import run_evaluation
     from racing.experiment.learners import restore_learner
     from racing.experiment.presets import PresetError, load_preset
     from racing.experiment.run_dir import find_run
+    from robust_marl.robust.evaluation import robust_scores, robust_table, shared_terms
 
     cfg_path, ckpt = find_run(args.run, best=args.best)
     config = load_preset(cfg_path)
@@ -427,23 +434,33 @@ def cmd_eval(args: argparse.Namespace) -> int:
         finally:
             train_like.close()
     env = make_eval_env(config, video=args.video is not None, bots=bots)
+    nature_records: list = []
     try:
         if bots is None:
             learner = restore_learner(config, ckpt, env)
         label = f"{config['name']}  {config['learner']['name']}  step {learner.global_step:,}"
+        weight_sets = getattr(learner, "weight_sets", None) or {}
+        terms = shared_terms(weight_sets, env.possible_agents) if weight_sets else ()
+        obs_kind = str(config["env"]["observation"])
         result = run_evaluation(
-            learner,
-            env,
-            episodes,
-            seed,
-            str(config["env"]["observation"]),
-            video=args.video,
-            label=label,
-        )
+            learner, env, episodes, seed, obs_kind, video=args.video, label=label,
+            term_names=terms, record_inputs=bool(weight_sets),
+        )  # fmt: skip
+        n_nature = episodes if args.nature_episodes is None else args.nature_episodes
+        if n_nature < 0:
+            raise PresetError(f"--nature-episodes must be >= 0, got {n_nature}")
+        if weight_sets and n_nature > 0:
+            nature_records = run_evaluation(
+                learner, env, n_nature, seed + 10_000, obs_kind, term_names=terms,
+                record_inputs=True,
+            ).records  # fmt: skip
     finally:
         env.close()
-    weight_sets = getattr(learner, "weight_sets", None)
-    robust = robust_returns(result, weight_sets) if weight_sets else {}
+    robust = (
+        robust_scores(result.records, weight_sets, nature_records, torch_seed=seed)
+        if weight_sets
+        else {}
+    )
     result.extra = {
         "robust": robust,
         "checkpoint": str(ckpt),

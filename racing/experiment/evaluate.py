@@ -30,6 +30,7 @@ from racing.envs.multicar_env import MultiCarRaceEnv
 from racing.envs.race_env import RaceEnv
 from racing.errors import RacingError
 from racing.render.video import RaceVideo
+from robust_marl.common.evaluation import EpisodeRecord, play_episodes
 
 RESET_STATUSES = ("offtrack", "crashed", "reversed", "immobilised")
 
@@ -69,6 +70,7 @@ class EvalResult:
     video_frames: int = 0
     race: bool = False
     extra: dict[str, Any] = field(default_factory=dict)
+    records: list[EpisodeRecord] = field(default_factory=list)  # the loop's own records
 
     def summary(self) -> dict[str, dict[str, float | None]]:
         out: dict[str, dict[str, float | None]] = {}
@@ -148,11 +150,6 @@ class EvalResult:
         return "\n".join(lines)
 
 
-def _add_terms(total: dict[str, float], info: Mapping[str, Any]) -> None:
-    for k, v in info.get("reward_terms", {}).items():
-        total[k] = total.get(k, 0.0) + float(v)
-
-
 def _outcome(
     info: Mapping[str, Any], ret: float, num_cars: int, terms: dict[str, float]
 ) -> EpisodeOutcome:
@@ -196,106 +193,65 @@ def run_evaluation(
     policy_obs: str,
     video: str | Path | None = None,
     label: str = "",
+    term_names: Sequence[str] = (),
+    record_inputs: bool = False,
 ) -> EvalResult:
-    """Play ``episodes`` episodes with ``policy`` (deterministic) on ``env``."""
+    """Play ``episodes`` episodes with ``policy`` (deterministic) on ``env``.
+
+    The loop is the project's one, :func:`robust_marl.common.evaluation.play_episodes`
+    (a race runs until every car is done); the records are kept in
+    ``EvalResult.records`` for the robust scores. ``term_names``: the reward terms
+    recorded per step as vectors (a term an info lacks is an error);
+    ``record_inputs``: also the centralised input a nature network reads.
+    """
     if episodes < 1:
         raise RacingError(f"episodes must be >= 1, got {episodes}")
-    if isinstance(env, MultiCarRaceEnv):
-        return _eval_parallel(policy, env, episodes, seed, policy_obs, video, label)
-    return _eval_gym(policy, env, episodes, seed, policy_obs, video, label)
-
-
-def _eval_gym(
-    policy: Any,
-    env: Any,
-    episodes: int,
-    seed: int,
-    kind: str,
-    video: str | Path | None,
-    label: str,
-) -> EvalResult:
-    core = env.unwrapped.core  # the env may be wrapped (object features)
+    parallel = isinstance(env, MultiCarRaceEnv)
+    race_env: Any = env
+    core = race_env.core if parallel else race_env.unwrapped.core  # the env may be wrapped
     assert core is not None
     num_cars = core.config.num_cars
-    outcomes: list[EpisodeOutcome] = []
-    writer: RaceVideo | None = None
-    for k in range(episodes):
-        obs, info = env.reset(seed=seed + k)
-        if video is not None and k == 0:
-            writer = RaceVideo(video, core.view, ego=0)
+    ego = "car_0"
+    state: dict[str, Any] = {"writer": None, "recording": False}
+
+    def on_reset(k: int, obs: Any) -> None:
+        if video is None or k != 0:
+            return
+        state["writer"] = RaceVideo(video, core.view, ego=0)
+        state["recording"] = True
+        state["writer"].add_frame(_camera_of(obs[ego] if parallel else obs, core, 0), extra=label)
+
+    def on_step(k: int, obs: Any, live: list[str]) -> None:
+        writer = state["writer"]
+        if writer is None or k != 0 or not state["recording"]:
+            return
+        if not parallel:
             writer.add_frame(_camera_of(obs, core, 0), extra=label)
-        total, done = 0.0, False
-        terms: dict[str, float] = {}
-        while not done:
-            obs, reward, term, trunc, info = env.step(policy.act(_policy_obs(obs, kind)))
-            total += float(reward)
-            _add_terms(terms, info)
-            done = bool(term or trunc)
-            if writer is not None and k == 0:
-                writer.add_frame(_camera_of(obs, core, 0), extra=label)
-        outcomes.append(_outcome(info, total, num_cars, terms))
-    frames = 0
-    if writer is not None:
-        writer.close()
-        frames = writer.frames
-    return EvalResult(
-        {"car_0": outcomes},
-        video=None if video is None else str(video),
-        video_frames=frames,
-        race=num_cars > 1,
-    )
+        elif ego in live:
+            writer.add_frame(_camera_of(obs[ego], core, 0), extra=label)
+        else:  # the learner's race is over and its car parked: stop filming
+            state["recording"] = False
 
-
-def _eval_parallel(
-    policy: Any,
-    env: MultiCarRaceEnv,
-    episodes: int,
-    seed: int,
-    kind: str,
-    video: str | Path | None,
-    label: str,
-) -> EvalResult:
-    core = env.core
-    assert core is not None
-    agents = list(env.possible_agents)
-    num_cars = core.config.num_cars
-    outcomes: dict[str, list[EpisodeOutcome]] = {a: [] for a in agents}
-    writer: RaceVideo | None = None
+    records = play_episodes(
+        policy, env, episodes, seed, term_names=term_names, record_inputs=record_inputs,
+        until="all", obs_fn=lambda o: _policy_obs(o, policy_obs), on_reset=on_reset,
+        on_step=on_step, gym_agent=ego,
+    )  # fmt: skip
     frames = 0
-    for k in range(episodes):
-        obs, infos = env.reset(seed=seed + k)
-        last_obs = {a: _policy_obs(obs[a], kind) for a in agents}
-        totals = dict.fromkeys(agents, 0.0)
-        term_sums: dict[str, dict[str, float]] = {a: {} for a in agents}
-        final: dict[str, Mapping[str, Any]] = dict(infos)
-        recording = video is not None and k == 0
-        if video is not None and k == 0:
-            writer = RaceVideo(video, core.view, ego=0)
-            writer.add_frame(_camera_of(obs[agents[0]], core, 0), extra=label)
-        while env.agents:
-            # Finished cars keep their last observation: the policy acts for every agent.
-            actions = policy.act(last_obs)
-            obs, rewards, _, _, infos = env.step({a: actions[a] for a in env.agents})
-            for a, r in rewards.items():
-                totals[a] += float(r)
-                _add_terms(term_sums[a], infos[a])
-                final[a] = infos[a]
-                last_obs[a] = _policy_obs(obs[a], kind)
-            if writer is not None and recording:
-                if agents[0] in env.agents:
-                    writer.add_frame(_camera_of(obs[agents[0]], core, 0), extra=label)
-                else:  # the learner's race is over and its car parked: stop filming
-                    recording = False
-        for a in agents:
-            outcomes[a].append(_outcome(final[a], totals[a], num_cars, term_sums[a]))
-    if writer is not None:
-        writer.close()
-        frames = writer.frames
+    if state["writer"] is not None:
+        state["writer"].close()
+        frames = state["writer"].frames
+    agents = list(race_env.possible_agents) if parallel else [ego]
+    outcomes = {
+        a: [_outcome(r.last_info[a], r.ret(a), num_cars, r.term_sums[a]) for r in records]
+        for a in agents
+    }
     return EvalResult(
         outcomes,
         video=None if video is None else str(video),
         video_frames=frames,
         race=num_cars > 1,
+        records=records,
     )
 
 
@@ -330,42 +286,3 @@ def eval_score(result: EvalResult) -> tuple[float, float, float, float]:
         float(weakest["laps_completed_pct"] or 0.0),
         -float(lap) if lap is not None else -math.inf,
     )
-
-
-def robust_returns(result: EvalResult, weight_sets: Mapping[str, Any]) -> dict[str, dict[str, Any]]:
-    """Per agent with an uncertainty set: the mean episode return under the nominal
-    weighting, under each named extreme point (hull vertex, box corner), and in the
-    exact worst case of the set (a nature that picks one weighting per episode)."""
-    out: dict[str, dict[str, Any]] = {}
-    for agent, ws in weight_sets.items():
-        eps = result.episodes.get(agent, [])
-        if not eps:
-            continue
-        t = np.array([[e.terms.get(k, 0.0) for k in ws.term_names] for e in eps])
-        out[agent] = {
-            "nominal": float(np.mean(t @ ws.nominal)),
-            "worst_case": float(np.mean(ws.worst_value(t))),
-            "points": {n: float(np.mean(t @ w)) for n, w in ws.points().items()},
-        }
-    return out
-
-
-def robust_table(robust: Mapping[str, Mapping[str, Any]]) -> str:
-    """The returns of :func:`robust_returns` as text, one column per agent."""
-    agents = list(robust)
-    names = sorted({n for r in robust.values() for n in r["points"]})
-    rows = [("return, nominal reward", "nominal"), ("return, worst case of set", "worst_case")]
-    labels = [r[0] for r in rows] + [f"return at {n}" for n in names]
-    width = max(len(x) for x in labels)
-    lines = [" " * width + "  " + "  ".join(a.rjust(9) for a in agents)]
-    for label, key in rows:
-        lines.append(
-            label.ljust(width) + "  " + "  ".join(f"{robust[a][key]:9.1f}" for a in agents)
-        )
-    for n in names:
-        cells = [
-            f"{robust[a]['points'][n]:9.1f}" if n in robust[a]["points"] else " " * 9
-            for a in agents
-        ]
-        lines.append(f"return at {n}".ljust(width) + "  " + "  ".join(cells))
-    return "\n".join(lines)

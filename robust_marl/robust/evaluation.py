@@ -1,11 +1,14 @@
 """Robust evaluation: how trained policies fare when the reward changes within its set.
 
-:func:`robust_evaluate` runs deterministic episodes of any policy with
+:func:`robust_evaluate` plays deterministic episodes of any policy with
 ``act(obs, explore=False)`` (MADDPG, RobustMADDPG, ...) on a PettingZoo
-``ParallelEnv`` whose infos carry each agent's reward terms, and scores every
-agent's episodes under several rewards from the agent's
-:class:`~robust_marl.robust.WeightSet`. Rewards never change the dynamics,
-so one set of recorded episodes serves every reward:
+``ParallelEnv`` whose infos carry each agent's reward terms, through the
+project's one evaluation loop
+(:func:`robust_marl.common.evaluation.play_episodes`), and
+:func:`robust_scores` scores every agent's recorded episodes under several
+rewards from the agent's :class:`~robust_marl.robust.WeightSet` (``race eval``
+calls it on the episodes it plays for DeepRacer's metrics). Rewards never
+change the dynamics, so one set of recorded episodes serves every reward:
 
 * ``nominal``: the set's nominal weighting (``env_return`` is the env's own
   reward sum, a check: the two agree when the nominal weighting is the env's);
@@ -19,7 +22,8 @@ so one set of recorded episodes serves every reward:
   episodes of its own, other seeds) and scored on the evaluation episodes.
 
 Returns are undiscounted sums; an episode ends when any agent is terminated
-or truncated (the learners' convention). Every number comes with the mean and
+or truncated (the learners' convention; ``until="all"``: when every car is done,
+as a race is scored). Every number comes with the mean and
 a 95% Student-t interval over episodes. The result is plain JSON.
 """
 
@@ -27,7 +31,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -35,12 +38,13 @@ import torch
 from gymnasium import spaces
 from scipy import stats
 
+from robust_marl.common.evaluation import EpisodeRecord, play_episodes
 from robust_marl.common.nets import init_module
 from robust_marl.errors import ConfigError
 from robust_marl.robust.nature import NatureNet
-from robust_marl.robust.weight_sets import WeightSet
+from robust_marl.robust.weight_sets import MAX_CORNERS, WeightSet
 
-__all__ = ["EpisodeRecord", "mean_ci95", "record_episodes", "robust_evaluate"]
+__all__ = ["mean_ci95", "robust_evaluate", "robust_scores", "robust_table", "shared_terms"]
 
 
 def mean_ci95(values: Sequence[float] | np.ndarray) -> dict[str, Any]:
@@ -52,81 +56,6 @@ def mean_ci95(values: Sequence[float] | np.ndarray) -> dict[str, Any]:
     if x.size > 1:
         half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
     return {"mean": float(x.mean()), "ci95": half, "n": int(x.size)}
-
-
-@dataclass
-class EpisodeRecord:
-    """One episode: per agent, centralised inputs ``(T, S)``, terms ``(T, D)``, env rewards."""
-
-    inputs: np.ndarray
-    terms: dict[str, np.ndarray]
-    rewards: dict[str, np.ndarray]
-    last_info: dict[str, dict[str, Any]] = field(default_factory=dict)
-
-
-def _centralised(env: Any, obs: Mapping[str, Any]) -> np.ndarray:
-    """``env.state()`` if the env has one, else all agents' vector observations, flattened."""
-    if hasattr(env, "state_space") and callable(getattr(env, "state", None)):
-        return np.asarray(env.state(), np.float64).reshape(-1)
-    parts = []
-    for a in env.possible_agents:
-        x = obs[a]
-        if isinstance(x, Mapping) or np.asarray(x).dtype == np.uint8:
-            raise ConfigError(
-                "nature needs env.state() or vector observations; this env has neither"
-            )
-        parts.append(np.asarray(x, np.float64).reshape(-1))
-    return np.concatenate(parts)
-
-
-def record_episodes(
-    policy: Any,
-    env: Any,
-    term_names: Sequence[str],
-    episodes: int,
-    seed: int,
-    terms_key: str = "reward_terms",
-    max_steps: int = 100_000,
-) -> list[EpisodeRecord]:
-    """Deterministic episodes (episode ``k`` reset with ``seed + k``) with their term vectors."""
-    if episodes < 1:
-        raise ConfigError(f"episodes must be >= 1, got {episodes}")
-    agents = list(env.possible_agents)
-    out: list[EpisodeRecord] = []
-    for k in range(episodes):
-        obs, _ = env.reset(seed=seed + k)
-        xs: list[np.ndarray] = []
-        terms: dict[str, list[np.ndarray]] = {a: [] for a in agents}
-        rewards: dict[str, list[float]] = {a: [] for a in agents}
-        last: dict[str, dict[str, Any]] = {}
-        for _ in range(max_steps):
-            if not env.agents:
-                break
-            xs.append(_centralised(env, obs))
-            actions = policy.act({a: obs[a] for a in env.agents}, explore=False)
-            obs, rew, term, trunc, infos = env.step({a: actions[a] for a in env.agents})
-            for a in agents:
-                info = infos.get(a)
-                table = info.get(terms_key) if isinstance(info, Mapping) else None
-                if not isinstance(table, Mapping):
-                    raise ConfigError(f"info[{a!r}] has no {terms_key!r} table of reward terms")
-                missing = [n for n in term_names if n not in table]
-                if missing:
-                    raise ConfigError(f"info[{a!r}][{terms_key!r}] lacks term(s) {missing}")
-                terms[a].append(np.array([float(table[n]) for n in term_names]))
-                rewards[a].append(float(rew[a]))
-                last[a] = {key: v for key, v in info.items() if key != terms_key}
-            if any(bool(term[a]) or bool(trunc[a]) for a in rew):
-                break
-        out.append(
-            EpisodeRecord(
-                inputs=np.stack(xs),
-                terms={a: np.stack(v) for a, v in terms.items()},
-                rewards={a: np.asarray(v) for a, v in rewards.items()},
-                last_info=last,
-            )
-        )
-    return out
 
 
 def _train_nature(
@@ -166,6 +95,89 @@ def _named(weight_set: WeightSet, w: np.ndarray) -> dict[str, float]:
     return {n: float(v) for n, v in zip(weight_set.term_names, w, strict=True)}
 
 
+def shared_terms(sets: Mapping[str, WeightSet], agents: Sequence[str]) -> tuple[str, ...]:
+    """The one ``term_names`` of all sets (an error if they differ or name unknown agents)."""
+    if not sets:
+        raise ConfigError("robust evaluation needs a weight set for at least one agent")
+    names = {s.term_names for s in sets.values()}
+    if len(names) != 1:
+        raise ConfigError(f"all weight sets must use the same term_names, got {sorted(names)}")
+    unknown = sorted(set(sets) - set(agents))
+    if unknown:
+        raise ConfigError(f"sets name unknown agents {unknown}; agents: {list(agents)}")
+    return next(iter(names))
+
+
+def robust_scores(
+    evals: Sequence[EpisodeRecord],
+    sets: Mapping[str, WeightSet],
+    nature_records: Sequence[EpisodeRecord] = (),
+    *,
+    nature_steps: int = 300,
+    nature_hidden: Sequence[int] = (64, 64),
+    nature_lr: float = 3e-3,
+    info_keys: Sequence[str] = (),
+    torch_seed: int = 0,
+) -> dict[str, dict[str, Any]]:
+    """Score recorded episodes (module docstring) for every agent of ``sets``.
+
+    The records must hold term vectors over the sets' ``term_names``
+    (:func:`~robust_marl.common.evaluation.play_episodes` with ``term_names``);
+    a trained nature needs ``nature_records`` with centralised inputs. A box with
+    more than :data:`~robust_marl.robust.weight_sets.MAX_CORNERS` corners lists
+    none: its worst fixed weighting and state-wise worst are closed-form per term.
+    """
+    table: dict[str, Any] = {}
+    for i, (agent, ws) in enumerate(sets.items()):
+        for e in evals:
+            if e.terms[agent].shape[1:] != (ws.dim,):
+                raise ConfigError(f"records lack {agent!r}'s term vectors over {ws.term_names}")
+        sums = np.stack([e.terms[agent].sum(axis=0) for e in evals])  # (E, D)
+        row: dict[str, Any] = {
+            "nominal": mean_ci95(sums @ ws.nominal),
+            "env_return": mean_ci95([e.ret(agent) for e in evals]),
+        }
+        points = ws.points() if ws.point_count() <= MAX_CORNERS else {}
+        row["points"] = {n: mean_ci95(sums @ w) for n, w in points.items()}
+        w_fixed = ws.worst_case(sums.mean(axis=0))[0]
+        row["worst_fixed"] = {**mean_ci95(sums @ w_fixed), "weights": _named(ws, w_fixed)}
+        row["stepwise_worst"] = mean_ci95(
+            [float(ws.worst_value(e.terms[agent]).sum()) for e in evals]
+        )
+        if nature_records:
+            # An agent's steps are the episode's first T_a joint steps.
+            net, mu, sd, loss = _train_nature(
+                ws,
+                np.concatenate([e.inputs[: len(e.terms[agent])] for e in nature_records]),
+                np.concatenate([e.terms[agent] for e in nature_records]),
+                nature_steps,
+                nature_hidden,
+                nature_lr,
+                torch_seed + i,
+            )
+            rets, picked = [], []
+            with torch.no_grad():
+                for e in evals:
+                    x = e.inputs[: len(e.terms[agent])]
+                    w = net([torch.from_numpy(((x - mu) / sd).astype(np.float32))]).numpy()
+                    picked.append(w)
+                    rets.append(float(np.sum(w * e.terms[agent])))
+            row["nature"] = {
+                **mean_ci95(rets),
+                "train_loss_per_step": loss,
+                "mean_weights": _named(ws, np.concatenate(picked).mean(axis=0)),
+            }
+        row["info"] = {}
+        for key in info_keys:
+            vals = [e.last_info[agent].get(key) for e in evals]
+            if any(not isinstance(v, int | float) for v in vals):
+                raise ConfigError(f"info[{agent!r}][{key!r}] is missing or not a number")
+            row["info"][key] = float(np.mean(np.asarray(vals, dtype=np.float64)))
+        row["length"] = mean_ci95([len(e.terms[agent]) for e in evals])
+        table[agent] = row
+    return table
+
+
 def robust_evaluate(
     policy: Any,
     env: Any,
@@ -182,81 +194,58 @@ def robust_evaluate(
     terms_key: str = "reward_terms",
     max_steps: int = 100_000,
     torch_seed: int = 0,
+    until: str = "any",
 ) -> dict[str, Any]:
-    """Evaluate ``policy`` on ``env`` for every agent in ``sets`` (see the module docstring).
+    """Play and score ``policy`` on ``env`` for every agent in ``sets`` (module docstring).
 
     All sets must share one ``term_names``. ``info_keys`` are info entries whose
     last-step value is averaged per agent (for example ``completion_pct``).
     ``nature_episodes=0`` skips the trained nature. Returns
     ``{"episodes", "seed", "term_names", "agents": {agent: table}}``.
     """
-    if not sets:
-        raise ConfigError("robust_evaluate needs a weight set for at least one agent")
-    names = {s.term_names for s in sets.values()}
-    if len(names) != 1:
-        raise ConfigError(f"all weight sets must use the same term_names, got {sorted(names)}")
-    term_names = next(iter(names))
-    unknown = sorted(set(sets) - set(env.possible_agents))
-    if unknown:
-        raise ConfigError(
-            f"sets name unknown agents {unknown}; agents: {list(env.possible_agents)}"
+    term_names = shared_terms(sets, env.possible_agents)
+
+    def play(n: int, s: int) -> list[EpisodeRecord]:
+        return play_episodes(
+            policy, env, n, s, term_names=term_names, terms_key=terms_key,
+            record_inputs=True, until=until, max_steps=max_steps,
+        )  # fmt: skip
+
+    evals = play(episodes, seed)
+    trains = play(nature_episodes, nature_seed) if nature_episodes > 0 else []
+    table = robust_scores(
+        evals, sets, trains, nature_steps=nature_steps, nature_hidden=nature_hidden,
+        nature_lr=nature_lr, info_keys=info_keys, torch_seed=torch_seed,
+    )  # fmt: skip
+    return {"episodes": episodes, "seed": seed, "term_names": list(term_names), "agents": table}
+
+
+def _cell(x: Mapping[str, Any] | None) -> str:
+    if x is None:
+        return "-"
+    half = "" if x["ci95"] is None else f" ± {x['ci95']:.1f}"
+    return f"{x['mean']:.1f}{half} (n={x['n']})"
+
+
+def robust_table(table: Mapping[str, Mapping[str, Any]]) -> str:
+    """:func:`robust_scores`' returns as text, one column per agent: mean ± 95% (n)."""
+    agents = list(table)
+    names = sorted({n for r in table.values() for n in r["points"]})
+    rows: list[tuple[str, Any]] = [("return, nominal reward", lambda r: r["nominal"])]
+    rows += [(f"return at {n}", lambda r, n=n: r["points"].get(n)) for n in names]
+    rows += [
+        ("worst fixed weighting (arena)", lambda r: r["worst_fixed"]),
+        ("exact state-wise worst", lambda r: r["stepwise_worst"]),
+        ("trained-nature worst", lambda r: r.get("nature")),
+    ]
+    cols = [[_cell(get(table[a])) for a in agents] for _, get in rows]
+    width = max(len(label) for label, _ in rows)
+    cw = [max(len(a), *(len(c[j]) for c in cols)) for j, a in enumerate(agents)]
+    lines = [" " * width + "  " + "  ".join(a.rjust(w) for a, w in zip(agents, cw, strict=True))]
+    for (label, _), cells in zip(rows, cols, strict=True):
+        lines.append(
+            label.ljust(width)
+            + "  "
+            + "  ".join(c.rjust(w) for c, w in zip(cells, cw, strict=True))
         )
-    evals = record_episodes(policy, env, term_names, episodes, seed, terms_key, max_steps)
-    trains = (
-        record_episodes(policy, env, term_names, nature_episodes, nature_seed, terms_key, max_steps)
-        if nature_episodes > 0
-        else []
-    )
-    table: dict[str, Any] = {}
-    for i, (agent, ws) in enumerate(sets.items()):
-        sums = np.stack([e.terms[agent].sum(axis=0) for e in evals])  # (E, D)
-        row: dict[str, Any] = {
-            "nominal": mean_ci95(sums @ ws.nominal),
-            "env_return": mean_ci95([e.rewards[agent].sum() for e in evals]),
-        }
-        try:
-            points = ws.points()
-        except ValueError:
-            points = {}  # too many box corners to list; worst_fixed stays exact
-        row["points"] = {n: mean_ci95(sums @ w) for n, w in points.items()}
-        w_fixed = ws.worst_case(sums.mean(axis=0))[0]
-        row["worst_fixed"] = {**mean_ci95(sums @ w_fixed), "weights": _named(ws, w_fixed)}
-        row["stepwise_worst"] = mean_ci95(
-            [float(ws.worst_value(e.terms[agent]).sum()) for e in evals]
-        )
-        if trains:
-            net, mu, sd, loss = _train_nature(
-                ws,
-                np.concatenate([e.inputs for e in trains]),
-                np.concatenate([e.terms[agent] for e in trains]),
-                nature_steps,
-                nature_hidden,
-                nature_lr,
-                torch_seed + i,
-            )
-            rets, picked = [], []
-            with torch.no_grad():
-                for e in evals:
-                    x = torch.from_numpy(((e.inputs - mu) / sd).astype(np.float32))
-                    w = net([x]).numpy()
-                    picked.append(w)
-                    rets.append(float(np.sum(w * e.terms[agent])))
-            row["nature"] = {
-                **mean_ci95(rets),
-                "train_loss_per_step": loss,
-                "mean_weights": _named(ws, np.concatenate(picked).mean(axis=0)),
-            }
-        row["info"] = {}
-        for key in info_keys:
-            vals = [e.last_info[agent].get(key) for e in evals]
-            if any(not isinstance(v, int | float) for v in vals):
-                raise ConfigError(f"info[{agent!r}][{key!r}] is missing or not a number")
-            row["info"][key] = float(np.mean(np.asarray(vals, dtype=np.float64)))
-        row["length"] = mean_ci95([len(e.inputs) for e in evals])
-        table[agent] = row
-    return {
-        "episodes": episodes,
-        "seed": seed,
-        "term_names": list(term_names),
-        "agents": table,
-    }
+    return "\n".join(lines)

@@ -114,6 +114,10 @@ class WeightSet(ABC):
     def points(self) -> dict[str, FloatArray]:
         """Named extreme points for evaluation (hull vertices, box corners; none for a ball)."""
 
+    def point_count(self) -> int:
+        """How many points :meth:`points` names (a box counts its corners, never lists them)."""
+        return len(self.points())
+
     def worst_value(self, terms: ArrayLikeF) -> FloatArray:
         """``min_w w . t`` for term vectors ``(..., dim)``."""
         return self.worst_case(terms)[1]
@@ -238,6 +242,9 @@ class BoxWeightSet(WeightSet):
         """Whether every term of ``w`` lies in its interval (within ``atol``)."""
         x = np.asarray(w, np.float64).reshape(self.dim)
         return bool(np.all(np.abs(x - self.nominal) <= self.radii + atol))
+
+    def point_count(self) -> int:
+        return 2 ** int(np.count_nonzero(self.radii > 0))
 
     def points(self) -> dict[str, FloatArray]:
         """The corners over the terms with a non-zero radius (at most :data:`MAX_CORNERS`)."""

@@ -82,7 +82,9 @@ def read_csv(path: Path) -> list[dict[str, str]]:
 
 
 @pytest.mark.parametrize("preset", sorted(PRESETS))
-def test_train_runs_end_to_end_for_every_preset(preset: str, tmp_path: Path) -> None:
+def test_train_runs_end_to_end_for_every_preset(
+    preset: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = tmp_path / preset
     rc = main(
         ["train", "--preset", preset, "--out", str(out), "--no-progress", *sets(PRESETS[preset])]
@@ -127,11 +129,20 @@ def test_train_runs_end_to_end_for_every_preset(preset: str, tmp_path: Path) -> 
         assert main(["eval", str(out), "--best", "--episodes", "1"]) == 0
     if preset == "stage3_multicar_robust":
         # Robust runs also report returns under the set: nominal equals the env's return.
-        assert main(["eval", str(out), "--episodes", "1"]) == 0
+        # One robust evaluation everywhere: the same scores as robust_marl's (mean, 95%, n).
+        assert main(["eval", str(out), "--episodes", "2", "--nature-episodes", "1"]) == 0
+        printed = capsys.readouterr().out
+        for label in ("worst fixed weighting", "exact state-wise worst", "trained-nature worst"):
+            assert label in printed
         data = json.loads((out / "eval" / "eval.json").read_text())
         for agent, rob in data["robust"].items():
-            assert rob["nominal"] == pytest.approx(data["summary"][agent]["return"], abs=1e-6)
-            assert rob["worst_case"] <= min(rob["points"].values()) + 1e-9
+            nominal = rob["nominal"]["mean"]
+            assert nominal == pytest.approx(data["summary"][agent]["return"], abs=1e-6)
+            assert rob["nominal"]["n"] == 2 and rob["nature"]["n"] == 2
+            points = [v["mean"] for v in rob["points"].values()]
+            assert rob["stepwise_worst"]["mean"] <= rob["worst_fixed"]["mean"] + 1e-9
+            assert rob["worst_fixed"]["mean"] <= min(points) + 1e-9
+            assert rob["stepwise_worst"]["mean"] <= rob["nature"]["mean"] + 1e-9
             assert set(rob["points"]) == {
                 "progress_heavy",
                 "center_heavy",

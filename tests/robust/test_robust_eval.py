@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from robust_marl.robust.evaluation import mean_ci95, robust_evaluate
-from robust_marl.robust.weight_sets import HullWeightSet, make_weight_set
+from robust_marl.common.evaluation import EpisodeRecord
+from robust_marl.robust.evaluation import mean_ci95, robust_evaluate, robust_scores
+from robust_marl.robust.weight_sets import BoxWeightSet, HullWeightSet, make_weight_set
 
 from .games import TERM_NAMES, TwoWeightingGame
 
@@ -87,3 +88,28 @@ def test_bad_calls_are_clear_errors() -> None:
         robust_evaluate(policy, env, {"agent_0": ws}, nature_episodes=0, info_keys=("lap",))
     with pytest.raises(ValueError, match="lacks term"):
         robust_evaluate(policy, env, {"agent_0": HullWeightSet(("first", "third"), [[1, 0]])})
+
+
+def test_a_box_over_many_terms_is_scored_without_its_corners() -> None:
+    """2**12 corners are never listed: the worst cases of a box are closed-form per term."""
+    names = tuple(f"t{k}" for k in range(12))
+    ws = BoxWeightSet(names, np.ones(12), 0.5)
+    assert ws.point_count() == 4096
+    rng = np.random.default_rng(0)
+    rec = EpisodeRecord(
+        rewards={"a": np.zeros(5)},
+        terms={"a": rng.normal(size=(5, 12))},
+        term_sums={"a": {}},
+        last_info={"a": {}},
+        length=5,
+        inputs=np.zeros((5, 1)),
+    )
+    row = robust_scores([rec], {"a": ws})["a"]
+    assert row["points"] == {}
+    t = rec.terms["a"]
+    assert row["worst_fixed"]["mean"] == pytest.approx(
+        t.sum(0) @ ws.nominal - 0.5 * np.abs(t.sum(0)).sum()
+    )
+    assert row["stepwise_worst"]["mean"] == pytest.approx(
+        float((t @ ws.nominal - 0.5 * np.abs(t).sum(1)).sum())
+    )
