@@ -9,6 +9,13 @@ points on and off the road, far outside the look-up grid, on and a hair off
 the borders, on waypoints, on grid-cell corners and around a loop's wrap-around.
 Results that need no trigonometry must be bit-identical; the others agree to
 1e-12 (numpy's and libm's sin / cos may differ in the last bit).
+
+Every track gets every kind of query point. The shipped tracks, the dense
+circle and the real tracks of a kind of their own (open, clockwise, border
+points off their centre point, a bowtie, widths that vary, repeated rows) get
+the full sets; the other real tracks (mostly the _cw / _ccw variants of the
+same layouts) a sixth as many points each, which keeps this file to about a
+fifth of its former time.
 """
 
 from __future__ import annotations
@@ -26,12 +33,30 @@ from tests.sim.test_track import circle_array
 REAL = sorted(p.stem for p in ROUTES.glob("*.npy"))
 SHIPPED = ["oval", "reinvent2018", "hairpins"]
 TRIG_ATOL = 1e-12
+#: Real tracks queried with the full point sets (each a kind of its own).
+FULL = {
+    "Straight_track",  # open
+    "2022_reinvent_champ_cw",  # clockwise: inner on the right
+    "Tokyo_Training_track",  # border points along the track from their centre point
+    "Bowtie_track",
+    "AWS_track",  # width 0.61-1.98 m
+    "Austin",
+    "reInvent2019_track",  # a repeated row
+    "Canada_Training",
+}
+SAMPLED = 1 / 6
+
+
+def _n(track: Track, m: int) -> int:
+    """How many points of a kind ``track`` gets: all ``m``, or a sixth for a sampled track."""
+    full = track.name in FULL or track.name not in REAL
+    return m if full else max(16, int(m * SAMPLED))
 
 
 def _load(name: str) -> Track:
     if name == "dense_circle":
         return Track.from_array(circle_array(n=1200), name="circle")
-    return get_track(ROUTES / f"{name}.npy" if name in REAL else name)
+    return get_track(name)  # DeepRacer names are shipped track names
 
 
 @pytest.fixture(scope="module", params=SHIPPED + REAL + ["dense_circle"])
@@ -40,7 +65,7 @@ def track(request: pytest.FixtureRequest) -> Track:
 
 
 def test_all_real_routes_are_covered() -> None:
-    assert {"Straight_track", "reInvent2019_track", "Bowtie_track"} <= set(REAL)
+    assert len(REAL) == 127 and set(REAL) >= FULL
 
 
 def _query_points(track: Track, rng: np.random.Generator, m: int) -> np.ndarray:
@@ -101,7 +126,7 @@ def _query_points(track: Track, rng: np.random.Generator, m: int) -> np.ndarray:
 
 
 def test_project_one_point_matches_batch(track: Track) -> None:
-    pts = _query_points(track, np.random.default_rng(1), 900)
+    pts = _query_points(track, np.random.default_rng(1), _n(track, 900))
     batch = track.project(pts)
     fast = [track.project(p) for p in pts]
     for field in batch._fields:
@@ -130,7 +155,7 @@ def test_project_one_point_matches_batch(track: Track) -> None:
 
 
 def test_on_track_few_points_match_batch(track: Track) -> None:
-    pts = _query_points(track, np.random.default_rng(2), 900)
+    pts = _query_points(track, np.random.default_rng(2), _n(track, 900))
     want = track._on_track_batch(pts)
     assert want.any() and not want.all()
     one = np.array([bool(track.on_track(p)) for p in pts])
@@ -145,7 +170,7 @@ def test_on_track_few_points_match_batch(track: Track) -> None:
 
 def test_wheels_and_all_wheels_on_track_match_batch(track: Track) -> None:
     rng = np.random.default_rng(3)
-    pts = _query_points(track, rng, 320)
+    pts = _query_points(track, rng, _n(track, 320))
     yaws = rng.uniform(-4, 4, len(pts))
     for (x, y), yaw in zip(pts, yaws, strict=True):
         fast = Track.wheel_positions(x, y, yaw, 0.3, 0.2)
@@ -165,7 +190,7 @@ def test_pose_at_few_distances_matches_batch(track: Track) -> None:
     length = track.length
     d = np.concatenate(
         [
-            rng.uniform(-0.5 * length, 1.5 * length, 2000),
+            rng.uniform(-0.5 * length, 1.5 * length, _n(track, 2000)),
             track.cumulative,
             [0.0, -0.0, length, -1e-300, -1e-12, length + 1e-12, length - 1e-12, 2 * length],
         ]
@@ -204,7 +229,7 @@ def test_pose_at_few_distances_matches_batch(track: Track) -> None:
 def test_lane_lateral_one_distance_matches_batch(track: Track) -> None:
     rng = np.random.default_rng(5)
     d = np.concatenate(
-        [rng.uniform(-0.5 * track.length, 1.5 * track.length, 1500), track.cumulative]
+        [rng.uniform(-0.5 * track.length, 1.5 * track.length, _n(track, 1500)), track.cumulative]
     )
     for lane in ("inner", "outer", "center"):
         batch = track.lane_lateral(lane, d)
