@@ -139,14 +139,17 @@ class MarkovGame:
 
     @property
     def n_states(self) -> int:
+        """Number of states S."""
         return int(self.transitions.shape[0])
 
     @property
     def n_agents(self) -> int:
+        """Number of agents N."""
         return len(self.rewards)
 
     @property
     def n_actions(self) -> tuple[int, ...]:
+        """Actions per agent."""
         return tuple(int(n) for n in self.transitions.shape[1:-1])
 
     def expected_next(self, values: FloatArray) -> FloatArray:

@@ -96,10 +96,12 @@ class MatrixGame:
 
     @property
     def n_players(self) -> int:
+        """Number of players N."""
         return len(self.payoffs)
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """Actions per player: the shape of every payoff array."""
         return self.payoffs[0].shape
 
     def is_zero_sum(self, atol: float = 1e-12) -> bool:

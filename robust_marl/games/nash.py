@@ -82,14 +82,17 @@ class NashResult:
 
     @property
     def strategies(self) -> Profile:
+        """The selected equilibrium's strategies."""
         return self.selected.strategies
 
     @property
     def values(self) -> FloatArray:
+        """The selected equilibrium's expected payoffs."""
         return self.selected.values
 
     @property
     def gap(self) -> float:
+        """The selected equilibrium's Nash gap."""
         return self.selected.gap
 
 

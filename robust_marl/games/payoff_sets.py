@@ -61,13 +61,16 @@ class HullSet:
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """Shape of the payoff arrays in the set."""
         return tuple(self.vertices.shape[1:])
 
     def worst_value(self, joint: FloatArray) -> float:
+        """Least expected payoff over the set under the joint distribution ``joint``."""
         flat = self.vertices.reshape(self.vertices.shape[0], -1)
         return float(np.min(flat @ joint.ravel()))
 
     def worst_case(self, joint: FloatArray) -> FloatArray:
+        """A payoff array of the set attaining :meth:`worst_value` at ``joint``."""
         k = int(np.argmin(np.tensordot(self.vertices, joint, axes=joint.ndim)))
         return self.vertices[k].copy()
 
@@ -113,15 +116,19 @@ class BoxSet:
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """Shape of the payoff arrays in the set."""
         return tuple(self.lower.shape)
 
     def worst_value(self, joint: FloatArray) -> float:
+        """Least expected payoff over the set under the joint distribution ``joint``."""
         return float(np.sum(self.lower * joint))
 
     def worst_case(self, joint: FloatArray) -> FloatArray:
+        """A payoff array of the set attaining :meth:`worst_value` at ``joint``."""
         return self.lower.copy()
 
     def contains(self, payoff: FloatArray, atol: float = 1e-9) -> bool:
+        """Whether ``payoff`` lies in the set, within ``atol``."""
         return bool(np.all(payoff >= self.lower - atol) and np.all(payoff <= self.upper + atol))
 
 
@@ -142,16 +149,20 @@ class BallSet:
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """Shape of the payoff arrays in the set."""
         return tuple(self.center.shape)
 
     def worst_value(self, joint: FloatArray) -> float:
+        """Least expected payoff over the set under the joint distribution ``joint``."""
         return float(np.sum(self.center * joint) - self.radius * np.linalg.norm(joint))
 
     def worst_case(self, joint: FloatArray) -> FloatArray:
+        """A payoff array of the set attaining :meth:`worst_value` at ``joint``."""
         norm = float(np.linalg.norm(joint))
         return self.center - self.radius * joint / norm
 
     def contains(self, payoff: FloatArray, atol: float = 1e-9) -> bool:
+        """Whether ``payoff`` lies in the set, within ``atol``."""
         return bool(np.linalg.norm(payoff - self.center) <= self.radius + atol)
 
 

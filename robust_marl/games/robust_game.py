@@ -125,10 +125,12 @@ class RobustMatrixGame:
 
     @property
     def n_players(self) -> int:
+        """Number of players N."""
         return self.nominal.n_players
 
     @property
     def shape(self) -> tuple[int, ...]:
+        """Actions per player."""
         return self.nominal.shape
 
 
@@ -156,18 +158,22 @@ class RobustNashResult:
 
     @property
     def strategies(self) -> Profile:
+        """The selected equilibrium's strategies."""
         return self.selected.strategies
 
     @property
     def values(self) -> FloatArray:
+        """The selected equilibrium's worst-case values."""
         return self.selected.values
 
     @property
     def nature(self) -> tuple[FloatArray, ...]:
+        """Nature's worst-case arrays at the selected equilibrium."""
         return self.selected.nature
 
     @property
     def gap(self) -> float:
+        """The selected equilibrium's robust Nash gap."""
         return self.selected.gap
 
 
