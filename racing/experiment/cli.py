@@ -89,8 +89,9 @@ def _parser() -> argparse.ArgumentParser:
         nargs="?",
         const="local",
         metavar="ADDRESS",
-        help="run the env steps in Ray actors: alone, a local cluster sized to this machine; "
-        "ADDRESS joins a running one ('auto', or the HOST:PORT `ray start --head` printed)",
+        help="run the env steps in Ray actors; --ray alone starts a local cluster sized to "
+        "this machine, --ray ADDRESS joins a running one ('auto', or the HOST:PORT of "
+        "`ray start --head`)",
     )
     t.add_argument(
         "--workers",

@@ -20,6 +20,7 @@ Ray's own files: ``ray.init`` keeps its session directory under ``temp_dir``
 from __future__ import annotations
 
 import os
+import sys
 import time
 from collections.abc import Callable, Sequence
 from types import ModuleType
@@ -52,13 +53,18 @@ def start_ray(
     token authentication for a local cluster (nothing written to ``~/.ray``); the
     default follows Ray (``RAY_AUTH_MODE``).
     """
+    local = address in (None, "local")
+    if local and "ray" not in sys.modules:
+        # A cluster of this machine alone: Ray's loopback-only mode (its name says
+        # Windows and macOS), so its servers listen on 127.0.0.1, not the network.
+        os.environ.setdefault("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", "0")
     ray = import_ray()
     if ray.is_initialized():
         return False
     if auth is not None:
         os.environ["RAY_AUTH_MODE"] = auth
     kwargs: dict[str, Any] = {"log_to_driver": False, "configure_logging": False}
-    if address in (None, "local"):
+    if local:
         kwargs.update(
             num_cpus=num_cpus or os.cpu_count() or 1,
             include_dashboard=False,
