@@ -31,8 +31,9 @@ reward. Each trained policy is scored by
 :func:`robust_marl.robust.evaluation.robust_evaluate` on the same evaluation
 episodes: nominal return, each arena's return, worst arena (worst fixed
 weighting of the hull), exact state-wise worst and a trained nature; with
-``--cross-play`` also teams mixing methods (first evaluated agent from one
-method, the rest from another).
+``--cross-play`` also teams mixing methods of one seed (simple_adversary: the
+good agents of one method against the adversary of another; simple_spread:
+agent 0 of one method with agent 1 of another).
 
     python tools/mpe_experiment.py --scenario simple_spread --seeds 5 --steps 12000 --jobs 2
         [--out runs/mpe_simple_spread] [--arena-methods] [--cross-play]
@@ -168,20 +169,27 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
 
 
 def cross_job(pair: str, seed: int, s: Settings) -> dict[str, Any]:
-    """Cross-play ``row~col``: the first uncertain agent from ``row``, the rest from ``col``."""
+    """Cross-play ``row~col`` of one seed's runs. simple_adversary: the good agents
+    from ``row``, the adversary from ``col`` (robust good agents against the
+    adversary another method trained); simple_spread: agent 0 from ``row``, the
+    rest from ``col``. The ``row`` agents are scored."""
     torch.set_num_threads(1)
     row, col = pair.split("~")
     env = MPETerms(s.scenario, **ENV_KW[s.scenario])
-    out = s.out
     lrn = {
         m: (RobustMADDPG if m == "robust" else MADDPG).from_checkpoint(
-            job_dir(out, m, seed) / "final.pt", make_env(s.scenario, m)
+            job_dir(s.out, m, seed) / "final.pt", make_env(s.scenario, m)
         )
         for m in (row, col)
     }
-    first = uncertain_agents(s.scenario, env.possible_agents)[0]
-    team = MixedTeam({a: lrn[row] if a == first else lrn[col] for a in env.possible_agents})
-    result = evaluate(team, s, seed, nature=False)
+    good = uncertain_agents(s.scenario, env.possible_agents)
+    mine = good if len(good) < len(env.possible_agents) else good[:1]
+    team = MixedTeam({a: lrn[row] if a in mine else lrn[col] for a in env.possible_agents})
+    ws = weight_sets(s.scenario, env.possible_agents)
+    result = robust_evaluate(
+        team, env, {a: ws[a] for a in mine}, episodes=s.eval_episodes, seed=s.eval_seed,
+        nature_episodes=0, torch_seed=seed,
+    )  # fmt: skip
     result["eval_seed"] = result.pop("seed")
     return result
 
@@ -221,6 +229,11 @@ def plot(summary: dict[str, Any], labels: dict[str, str], path: Path, title: str
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _cell(x: dict[str, Any]) -> str:
+    half = "n/a" if x["ci95"] is None else f"{x['ci95']:.2f}"
+    return f"{x['mean']:.2f} ± {half}"
 
 
 def main() -> None:
@@ -308,11 +321,11 @@ def main() -> None:
     )
     table = head + summary_table(summary, labels, {}, "robust")
     if cross_summary:
-        table += "\nCross-play (row~col: first uncertain agent from row, the others from col):\n\n"
+        table += "\nCross-play (row~col: the row method's scored agents with the col method's others):\n\n"
         keys = {k: v for k, v in labels.items() if k != "nature"}
         rows = ["| team | " + " | ".join(keys.values()) + " |", "|" + "---|" * (len(keys) + 1)]
         for pr, vals in cross_summary["methods"].items():
-            cells = [f"{vals[k]['mean']:.2f} ± {vals[k]['ci95'] or 0:.2f}" for k in keys]
+            cells = [_cell(vals[k]) for k in keys]
             rows.append(f"| {pr} | " + " | ".join(cells) + " |")
         table += "\n".join(rows) + "\n"
     (out / "table.md").write_text(table)

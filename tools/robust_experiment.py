@@ -252,6 +252,11 @@ def plot(summary: dict[str, Any], labels: dict[str, str], path: Path) -> None:
     plt.close(fig)
 
 
+def _cell(x: dict[str, Any]) -> str:
+    half = "n/a" if x["ci95"] is None else f"{x['ci95']:.2f}"
+    return f"{x['mean']:.2f} ± {half}"
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--steps", type=int, default=15_000, help="env steps per training run")
@@ -309,7 +314,7 @@ def main() -> None:
         table += "| team | " + " | ".join(clabels[k] for k in keys) + " |\n"
         table += "|" + "---|" * (len(keys) + 1) + "\n"
         for pr, vals in cross_summary["methods"].items():
-            cells = [f"{vals[k]['mean']:.1f} ± {vals[k]['ci95'] or 0:.1f}" for k in keys]
+            cells = [_cell(vals[k]) for k in keys]
             table += f"| {pr} | " + " | ".join(cells) + " |\n"
     meta = {
         "wall_minutes_this_invocation": (time.perf_counter() - t0) / 60,
