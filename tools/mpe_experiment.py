@@ -242,6 +242,14 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=12_000)
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--jobs", type=int, default=1, help="(method, seed) jobs in parallel")
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        metavar="ADDRESS",
+        help="each job a Ray task instead (local cluster, or 'auto' / HEAD:PORT); --jobs unused",
+    )
+    p.add_argument("--cpus-per-job", type=float, default=1.0, help="with --ray: CPUs per job")
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--train-every", type=int, default=4)
     p.add_argument("--learning-starts", type=int, default=1_000)
@@ -277,12 +285,22 @@ def main() -> None:
             if (job_dir(out, m, s) / "result.json").is_file()
         ]
     else:
-        results = run_jobs(train_job, jobs, settings, out, args.jobs)
+        results = run_jobs(
+            train_job, jobs, settings, out, args.jobs, ray=args.ray, cpus_per_job=args.cpus_per_job
+        )
     cross: list[dict[str, Any]] = []
     if args.cross_play:
         pairs = [f"{a}~{b}" for a in methods for b in methods if a != b]
         cjobs = [(pr, s) for s in range(args.seeds) for pr in pairs]
-        cross = run_jobs(cross_job, cjobs, settings, out / "cross", args.jobs)
+        cross = run_jobs(
+            cross_job,
+            cjobs,
+            settings,
+            out / "cross",
+            args.jobs,
+            ray=args.ray,
+            cpus_per_job=args.cpus_per_job,
+        )
     wall = time.perf_counter() - t0
     arenas = [*ARENAS[args.scenario], "nominal"]
     labels = {

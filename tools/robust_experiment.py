@@ -265,6 +265,14 @@ def main() -> None:
     p.add_argument("--learning-starts", type=int, default=2_000)
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--jobs", type=int, default=2, help="(method, seed) jobs in parallel")
+    p.add_argument(
+        "--ray",
+        nargs="?",
+        const="local",
+        metavar="ADDRESS",
+        help="each job a Ray task instead (local cluster, or 'auto' / HEAD:PORT); --jobs unused",
+    )
+    p.add_argument("--cpus-per-job", type=float, default=1.0, help="with --ray: CPUs per job")
     p.add_argument("--episode-steps", type=int, default=300, help="env max_steps per episode")
     p.add_argument("--eval-episodes", type=int, default=5)
     p.add_argument("--nature-episodes", type=int, default=5)
@@ -291,7 +299,9 @@ def main() -> None:
         paths = [job_dir(out, m, seed) / "result.json" for m, seed in jobs]
         results = [json.loads(f.read_text()) for f in paths if f.is_file()]
     else:
-        results = run_jobs(train_job, jobs, s, out, args.jobs)
+        results = run_jobs(
+            train_job, jobs, s, out, args.jobs, ray=args.ray, cpus_per_job=args.cpus_per_job
+        )
     labels = labels_for(s)
     summary = summarise(results, methods, list(labels), per_seed, reference="robust")
     table = (
@@ -305,7 +315,15 @@ def main() -> None:
     if args.cross_play:
         pairs = [f"{a}~{b}" for a in methods for b in methods if a != b]
         cjobs = [(pr, seed) for seed in range(args.seeds) for pr in pairs]
-        cross = run_jobs(cross_job, cjobs, s, out / "cross", args.jobs)
+        cross = run_jobs(
+            cross_job,
+            cjobs,
+            s,
+            out / "cross",
+            args.jobs,
+            ray=args.ray,
+            cpus_per_job=args.cpus_per_job,
+        )
         clabels = labels_for(s, nature=False)
         cross_summary = summarise(cross, pairs, list(clabels), per_seed, reference=pairs[0])
         cross_summary.pop("paired")
