@@ -27,3 +27,15 @@ def dataclass_options(cls: type, options: Mapping[str, Any], what: str) -> dict[
     if unknown:
         raise RacingError(f"unknown {what} option(s) {unknown}; valid: {sorted(valid)}")
     return dict(options)
+
+
+class StopRequested(BaseException):
+    """A stop signal (SIGINT / SIGTERM) arrived inside a step: the step is dropped.
+
+    A ``BaseException`` so that no ``except Exception`` on the way (a user's reward
+    code, a library) swallows it; the training loop catches it, saves and stops.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signum)
+        self.signum = signum

@@ -7,7 +7,8 @@ import math
 import signal
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -15,10 +16,9 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from racing.errors import StopRequested
 from racing.experiment.evaluate import EvalResult, eval_scalars, eval_score
-from racing.experiment.run_dir import (
-    CsvLog,
-)
+from racing.experiment.run_dir import BestEval, CsvLog
 from robust_marl.common.training import (
     Callback,
     StepReport,
@@ -114,7 +114,15 @@ class RunLogger(Callback):
 
 
 class PeriodicEval(Callback):
-    """Evaluates every ``every`` steps and at the end (not after a stop signal)."""
+    """Evaluates every ``every`` steps and at the end (not after a stop signal); keeps
+    the best evaluated policy in ``best_path``.
+
+    ``best`` (a resumed run's record) is the score to beat: ``best_path`` is replaced
+    only by a better evaluation, and ``on_best`` writes the record after it (so a
+    kill between the two leaves a record older than the file, which the resume
+    notices). ``last_step``: the step of the run's last logged evaluation, so that a
+    resumed run does not evaluate that step twice.
+    """
 
     def __init__(
         self,
@@ -124,18 +132,28 @@ class PeriodicEval(Callback):
         stopper: GracefulStop,
         tb: Any = None,
         best_path: Path | None = None,
+        best: BestEval | None = None,
+        on_best: Callable[[BestEval], None] | None = None,
+        last_step: int = -1,
     ) -> None:
         self.evaluate = evaluate
         self.best_path = best_path
-        self.best: dict[str, float] = {}
-        self.best_step = -1
-        self._best_score: tuple[float, ...] | None = None
+        self.record = best
+        self.on_best = on_best
         self.every = every
         self.log = log
         self.stopper = stopper
         self.tb = tb
         self.last: dict[str, float] = {}
-        self.last_step = -1
+        self.last_step = last_step
+
+    @property
+    def best(self) -> dict[str, float]:
+        return self.record.scalars if self.record is not None else {}
+
+    @property
+    def best_step(self) -> int:
+        return self.record.step if self.record is not None else -1
 
     def run(self, ctx: TrainContext) -> None:
         """Evaluate now; log the scalars and keep the best-scoring checkpoint so far."""
@@ -144,14 +162,16 @@ class PeriodicEval(Callback):
         self.last = scalars
         self.last_step = ctx.step
         score = eval_score(result)
-        if self._best_score is None or score > self._best_score:
-            # Off-policy learners can fall apart after learning to lap; keep the best.
-            self._best_score, self.best, self.best_step = score, scalars, ctx.step
-            if self.best_path is not None:
-                ctx.learner.save(self.best_path, include_buffer=False)
         row = {"global_step": float(ctx.step), "time": ctx.elapsed}
         row.update({f"eval/{k}": v for k, v in scalars.items()})
         self.log.write(row)
+        if self.record is None or score > self.record.score:
+            # Off-policy learners can fall apart after learning to lap; keep the best.
+            self.record = BestEval(tuple(score), scalars, ctx.step)
+            if self.best_path is not None:
+                ctx.learner.save(self.best_path, include_buffer=False)
+            if self.on_best is not None:
+                self.on_best(self.record)
         if self.tb is not None:
             for k, v in scalars.items():
                 self.tb.add_scalar(f"eval/{k}", v, int(ctx.step))
@@ -173,21 +193,44 @@ class PeriodicEval(Callback):
 
 
 class GracefulStop(Callback):
-    """SIGINT / SIGTERM ask the loop to stop after the current step (then the
-    checkpoint callback saves); a second signal interrupts at once."""
+    """SIGINT / SIGTERM stop the run within one env step (then the checkpoint callback
+    saves); a second signal interrupts at once.
 
-    def __init__(self) -> None:
+    The first signal sets ``signum``. Inside :meth:`interruptible` (an env step, an
+    evaluation: code that changes no learner state) it raises
+    :class:`~racing.errors.StopRequested` at once, so a slow reward function cannot
+    hold the stop for a whole rollout; elsewhere (an update, a checkpoint write) the
+    loop stops after the step. ``discard`` (the training envs' episode sink) is
+    cleared when a step was dropped: its episodes belong to no counted step.
+    """
+
+    def __init__(self, discard: list[Any] | None = None) -> None:
         self.signum: int | None = None
+        self.discard = discard
         self._old: dict[int, Any] = {}
+        self._inside = 0
 
     def _handle(self, signum: int, frame: FrameType | None) -> None:
         if self.signum is not None:
             raise KeyboardInterrupt
         self.signum = signum
         tqdm.write(
-            f"{signal.Signals(signum).name}: stopping after this step and saving a checkpoint "
+            f"{signal.Signals(signum).name}: stopping within this step and saving a checkpoint "
             "(again to abort)"
         )
+        if self._inside:
+            raise StopRequested(signum)
+
+    @contextmanager
+    def interruptible(self) -> Iterator[None]:
+        """A stretch of code a stop signal may cut short (raising StopRequested)."""
+        if self.signum is not None:
+            raise StopRequested(self.signum)
+        self._inside += 1
+        try:
+            yield
+        finally:
+            self._inside -= 1
 
     def __enter__(self) -> GracefulStop:
         for s in (signal.SIGINT, signal.SIGTERM):
@@ -202,3 +245,7 @@ class GracefulStop(Callback):
         """Ask the training loop to stop once a signal has arrived (it saves before exiting)."""
         if self.signum is not None:
             ctx.stop = True
+
+    def on_end(self, ctx: TrainContext) -> None:
+        if ctx.interrupted is not None and self.discard is not None:
+            self.discard.clear()

@@ -11,12 +11,13 @@ from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from racing.errors import RacingError
+from racing.errors import RacingError, StopRequested
 from robust_marl.errors import ConfigError
 
 EXAMPLES = """\
@@ -409,11 +410,16 @@ def cmd_eval(args: argparse.Namespace) -> int:
     from racing.experiment.evaluate import run_evaluation
     from racing.experiment.learners import restore_learner
     from racing.experiment.presets import PresetError, load_preset
-    from racing.experiment.run_dir import find_run
+    from racing.experiment.run_dir import check_writable_path, find_run
     from robust_marl.robust.evaluation import robust_scores, robust_table, shared_terms
 
     cfg_path, ckpt = find_run(args.run, best=args.best)
     config = load_preset(cfg_path)
+    out = args.json or (cfg_path.parent / "eval" / "eval.json")
+    # Output paths first: a bad one should not cost an evaluation.
+    check_writable_path(out, "--json")
+    if args.video is not None:
+        check_writable_path(args.video, "--video")
     episodes = args.episodes if args.episodes is not None else int(config["eval"]["episodes"])
     if episodes < 1:
         raise PresetError(f"--episodes must be >= 1, got {episodes}")
@@ -471,14 +477,14 @@ def cmd_eval(args: argparse.Namespace) -> int:
         "random_start": bool(config["eval"]["random_start"]),
         "opponents": args.opponent or [],
     }
-    out = args.json or (cfg_path.parent / "eval" / "eval.json")
-    result.write_json(out)
     print(
         f"{config['name']}: {episodes} episode(s), checkpoint {ckpt} (step {learner.global_step:,})"
     )
     print(result.table())
     if robust:
         print(robust_table(robust))
+    sys.stdout.flush()
+    result.write_json(out)  # after the table: a failed write loses no result
     print(f"json: {out}")
     if result.video:
         print(f"video: {result.video} ({result.video_frames} frames)")
@@ -616,20 +622,52 @@ def main(argv: Sequence[str] | None = None) -> int:
         # The process is ours: torch and OpenCV (the camera's warps) share the cores.
         torch.set_num_threads(args.threads)
         cv2.setNumThreads(args.threads)
+    _warnings_as_lines()
     try:
         return COMMANDS[args.command](args)
     except (RacingError, ConfigError) as exc:  # the project's own errors: one line
         # Only these: a ValueError from anywhere else is a bug and keeps its traceback.
-        print(
-            f"race: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
-            file=sys.stderr,
-        )
-        return 2
+        return _error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
     except BrokenPipeError:
         # The reader went away (`race presets | head`): stop quietly, as Unix tools do.
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         return 1
+    except OSError as exc:
+        # The filesystem said no (permissions, not a directory, a full disk): the path
+        # and the reason are the whole story.
+        where = f"{exc.filename}: " if exc.filename else ""
+        return _error(f"{where}{exc.strerror or exc}")
+    except StopRequested as stop:
+        # A signal before training started (building the envs, loading): nothing kept.
+        name = signal.Signals(stop.signum).name
+        print(f"race: stopped by {name} before training started; nothing written", file=sys.stderr)
+        return 128 + stop.signum
+    except KeyboardInterrupt:
+        # A second Ctrl-C / SIGTERM while stopping: checkpoints are written atomically,
+        # so the last complete one is still there.
+        print("race: interrupted; the last complete checkpoint is kept", file=sys.stderr)
+        return 130
+
+
+def _error(line: str) -> int:
+    print(f"race: error: {line}", file=sys.stderr)
+    return 2
+
+
+def _warnings_as_lines() -> None:
+    """The project's warnings (a slow reward function, ...) as ``race: warning:`` lines."""
+    import logging
+
+    class Lines(logging.Handler):
+        def emit(self, record: logging.LogRecord) -> None:
+            # sys.stderr as it is now (tqdm or a test may have replaced it).
+            print(f"race: warning: {record.getMessage()}", file=sys.stderr)
+
+    log = logging.getLogger("racing")
+    if not any(isinstance(h, Lines) or type(h).__name__ == "Lines" for h in log.handlers):
+        log.addHandler(Lines(logging.WARNING))
+        log.propagate = False
 
 
 if __name__ == "__main__":

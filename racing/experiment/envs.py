@@ -11,7 +11,7 @@ from racing.envs.multicar_env import MultiCarRaceEnv
 from racing.envs.object_features import ObjectFeatures
 from racing.envs.race_env import RaceEnv
 from racing.envs.stages import make_env, make_parallel_env
-from racing.experiment.episode_stats import EpisodeStats, ParallelEpisodeStats
+from racing.experiment.episode_stats import EpisodeStats, Guard, ParallelEpisodeStats
 from racing.experiment.presets import RUN_ENV_KEYS
 from racing.experiment.registry import LEARNERS
 from racing.sim.quiet import quiet_native_output
@@ -64,8 +64,11 @@ def privileged_key(config: Mapping[str, Any]) -> str:
     return str(config["learner"].get("critic_obs", "") or "")
 
 
-def make_train_env(config: Mapping[str, Any], sink: list[dict[str, float]]) -> Any:
-    """The training env: a vector env of ``num_envs`` copies, or one ParallelEnv.
+def make_train_env(
+    config: Mapping[str, Any], sink: list[dict[str, float]], guard: Guard | None = None
+) -> Any:
+    """The training env: a vector env of ``num_envs`` copies, or one ParallelEnv;
+    ``guard`` is entered around every env step (see GracefulStop.interruptible).
 
     A learner whose value function reads the privileged state (``learner.critic_obs``)
     trains on observation "both" (camera for the policy, state + box features for
@@ -78,12 +81,12 @@ def make_train_env(config: Mapping[str, Any], sink: list[dict[str, float]]) -> A
         with quiet_native_output():
             env = build_env(config, stage, opts)
         assert isinstance(env, MultiCarRaceEnv)
-        return ParallelEpisodeStats(env, sink)
+        return ParallelEpisodeStats(env, sink, guard)
 
     def one() -> gym.Env[Any, Any]:
         env = make_env(stage, **opts)
         assert isinstance(env, RaceEnv)
-        return EpisodeStats(with_object_features(config, env), sink)
+        return EpisodeStats(with_object_features(config, env), sink, guard)
 
     with quiet_native_output():
         return make_vector_env([one] * int(config["learner"]["num_envs"]))

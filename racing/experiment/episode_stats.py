@@ -2,20 +2,27 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from contextlib import AbstractContextManager, nullcontext
 from typing import Any
 
 import gymnasium as gym
 
 from racing.envs.multicar_env import MultiCarRaceEnv
 
+#: Entered around every env step (a stop signal may cut the step short there).
+Guard = Callable[[], AbstractContextManager[None]]
+
 
 class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
     """Records each finished episode's DeepRacer metrics into a shared list."""
 
-    def __init__(self, env: gym.Env[Any, Any], sink: list[dict[str, float]]) -> None:
+    def __init__(
+        self, env: gym.Env[Any, Any], sink: list[dict[str, float]], guard: Guard | None = None
+    ) -> None:
         super().__init__(env)
         self.sink = sink
+        self.guard = guard
         self._ret = 0.0
 
     def reset(self, **kwargs: Any) -> Any:
@@ -25,7 +32,8 @@ class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
 
     def step(self, action: Any) -> Any:
         """Step the env; when the episode ends, append its record to ``sink``."""
-        obs, reward, term, trunc, info = self.env.step(action)
+        with self.guard() if self.guard is not None else nullcontext():
+            obs, reward, term, trunc, info = self.env.step(action)
         self._ret += float(reward)
         if term or trunc:
             self.sink.append(episode_record(info, self._ret))
@@ -39,9 +47,12 @@ class ParallelEpisodeStats:
     agent's metrics are recorded then.
     """
 
-    def __init__(self, env: MultiCarRaceEnv, sink: list[dict[str, float]]) -> None:
+    def __init__(
+        self, env: MultiCarRaceEnv, sink: list[dict[str, float]], guard: Guard | None = None
+    ) -> None:
         self.env = env
         self.sink = sink
+        self.guard = guard
         self._ret: dict[str, float] = {}
 
     def __getattr__(self, name: str) -> Any:
@@ -54,7 +65,8 @@ class ParallelEpisodeStats:
 
     def step(self, actions: dict[str, Any]) -> Any:
         """Step the env; when any agent's episode ends, append every reporting agent's record."""
-        obs, rewards, terms, truncs, infos = self.env.step(actions)
+        with self.guard() if self.guard is not None else nullcontext():
+            obs, rewards, terms, truncs, infos = self.env.step(actions)
         for a, r in rewards.items():
             self._ret[a] = self._ret.get(a, 0.0) + float(r)
         if any(terms.values()) or any(truncs.values()):

@@ -107,9 +107,13 @@ class EvalResult:
         }
 
     def write_json(self, path: str | Path) -> Path:
+        """Write the JSON; a filesystem error is one line naming the file."""
         p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(self.to_json(), indent=2) + "\n")
+        try:
+            p.parent.mkdir(parents=True, exist_ok=True)
+            p.write_text(json.dumps(self.to_json(), indent=2) + "\n")
+        except OSError as exc:
+            raise RacingError(f"{p}: cannot write ({exc.strerror or exc})") from exc
         return p
 
     def table(self) -> str:

@@ -51,6 +51,7 @@ from racing.errors import RacingError
 from racing.experiment.registry import LEARNERS
 from racing.experiment.schema import (
     AnyOf,
+    Bounded,
     Choice,
     ListOf,
     PresetError,
@@ -65,6 +66,7 @@ from racing.rewards.terms import BUILTIN_FUNCTIONS, TERM_NAMES
 from racing.sensing.camera_config import CameraConfig
 from racing.sensing.lidar import LidarConfig
 from racing.sensing.randomization import ImageRandomization
+from racing.sim.dynamics import CarSpec
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import shipped_track_names
 
@@ -149,18 +151,43 @@ TRAIN_SCHEMA = Table(
 EVAL_SCHEMA = Table(
     {
         "episodes": Scalar(int),
-        "seed": Scalar(int),
+        "seed": Bounded(Scalar(int), 0),
         "max_steps": Scalar(int),
         "random_start": Scalar(bool),
     }
 )
 
 
+#: Ranges of learner hyper-parameters, by name: a learning rate of 0 trains nothing
+#: (every weight stays), above 1 the first update blows the nets up; discounts and
+#: averaging rates are fractions.
+_UNIT = Bounded(Scalar(float), 0.0, 1.0)
+_LEARNER_BOUNDS: dict[str, Spec] = {
+    "gamma": _UNIT,
+    "gae_lambda": _UNIT,
+    "tau": _UNIT,
+    "clip_coef": Bounded(Scalar(float), 0.0, low_open=True),
+    "ent_coef": Bounded(Scalar(float), 0.0),
+    "vf_coef": Bounded(Scalar(float), 0.0),
+    "max_grad_norm": Bounded(Scalar(float), 0.0),
+    "noise_std": Bounded(Scalar(float), 0.0),
+}
+_LR = Bounded(Scalar(float), 0.0, 1.0, low_open=True)
+
+
 def learner_schema(name: str) -> Table:
     """``name``, ``num_envs`` and every hyper-parameter of learner ``name`` but its seed."""
     entry = LEARNERS[name]
     fields: dict[str, Spec] = {"name": Choice(sorted(LEARNERS)), "num_envs": Scalar(int)}
-    fields.update(dataclass_table(entry.config_cls, exclude=("seed",)).fields)
+    defaults = {f.name: f.default for f in dataclasses.fields(entry.config_cls)}
+    for key, spec in dataclass_table(entry.config_cls, exclude=("seed",)).fields.items():
+        bounded = _LEARNER_BOUNDS.get(key)
+        if key == "lr" or key.endswith("_lr"):
+            # A rate whose default is 0 means "another rate's" (term_critic_lr): 0 is valid.
+            default = defaults.get(key)
+            zero_ok = isinstance(default, int | float) and default == 0
+            bounded = _UNIT if zero_ok else _LR
+        fields[key] = bounded if bounded is not None and isinstance(spec, Scalar) else spec
     return Table(fields)
 
 
@@ -171,7 +198,7 @@ def top_schema(learner: str) -> Table:
             "name": Scalar(str),
             "description": Scalar(str),
             "stage": Choice(list(STAGES)),
-            "seed": Scalar(int),
+            "seed": Bounded(Scalar(int), 0),
             "env": ENV_SCHEMA,
             "learner": learner_schema(learner),
             "train": TRAIN_SCHEMA,
@@ -205,10 +232,15 @@ def read_toml(path: Path) -> dict[str, Any]:
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
+    except UnicodeDecodeError as exc:
+        raise PresetError(
+            f"{path}: not valid TOML (not UTF-8 text: byte {exc.object[exc.start]:#04x} "
+            f"at offset {exc.start})"
+        ) from exc
     except tomllib.TOMLDecodeError as exc:
         raise PresetError(f"{path}: not valid TOML ({exc})") from exc
     except OSError as exc:
-        raise PresetError(f"{path}: cannot read ({exc.strerror})") from exc
+        raise PresetError(f"{path}: cannot read ({exc.strerror or exc})") from exc
 
 
 # ---------------------------------------------------------------------- overrides
@@ -281,25 +313,49 @@ def load_preset(
     for text, (parts, value) in sets:
         merged = deep_merge(merged, schema.check(nest(parts, value), "", f"--set {text}"))
     if seed is not None:
+        if seed < 0:
+            raise PresetError(f"--seed must be >= 0, got {seed}")
         merged["seed"] = seed
     config = deep_merge(DEFAULTS, merged)
     if not config["name"]:
         config["name"] = path.stem
     entry = LEARNERS[learner]
     fields = deep_merge(entry.config_fields(), _learner_fields(config["learner"]))
+    blame = Blame(str(path), {".".join(parts): f"--set {text}" for text, (parts, _) in sets})
+    if seed is not None:
+        blame.sets["seed"] = f"--seed {seed}"
     if entry.complete is not None:
         try:
             fields = entry.complete(fields, config["env"])
         except ValueError as exc:
-            raise PresetError(f"{path}: {str(exc).splitlines()[0]}") from exc
+            raise PresetError(f"{blame('learner')}: {str(exc).splitlines()[0]}") from exc
     head: dict[str, Any] = {"name": learner}
     if not entry.multi_agent:
         head["num_envs"] = config["learner"].get("num_envs", 4)
     elif "num_envs" in config["learner"] and "num_envs" in raw.get("learner", {}):
         raise PresetError(f"{path}: learner.num_envs is only for single-car learners (PPO)")
     config["learner"] = {**head, **fields}
-    check_config(config, path)
+    check_config(config, path, blame)
     return config
+
+
+@dataclasses.dataclass
+class Blame:
+    """Who said a key: the ``--set`` argument that set it (or a table above it), else
+    the preset file."""
+
+    path: str
+    sets: dict[str, str] = dataclasses.field(default_factory=dict)
+
+    def __call__(self, key: str) -> str:
+        parts = key.split(".")
+        for n in range(len(parts), 0, -1):
+            hit = self.sets.get(".".join(parts[:n]))
+            if hit is not None:
+                return hit
+        # A --set of a key inside this table (learner.lr for "learner") counts too.
+        inside = [v for k, v in self.sets.items() if k.startswith(key + ".")]
+        return inside[-1] if inside else self.path
 
 
 def _learner_fields(table: Mapping[str, Any]) -> dict[str, Any]:
@@ -320,9 +376,11 @@ def _resolve_reward(reward: Any, base: Path, source: str) -> Any:
     )
 
 
-def check_config(config: dict[str, Any], path: Path) -> None:
-    """Checks across keys (stage vs options, files, learner vs env, value ranges)."""
-    src = str(path)
+def check_config(config: dict[str, Any], path: Path, blame: Blame | None = None) -> None:
+    """Checks across keys (stage vs options, files, learner vs env, value ranges);
+    each error names the file, or the ``--set`` argument, that gave the key."""
+    where = blame or Blame(str(path))
+    src = where.path
     env = config["env"]
     stage = config["stage"]
     track = env["track"]
@@ -334,15 +392,19 @@ def check_config(config: dict[str, Any], path: Path) -> None:
             )
         else:
             raise PresetError(
-                f"{src}: env.track = {track!r} is not a shipped track or a .npy file"
+                f"{where('env.track')}: env.track = {track!r} is not a shipped track or a .npy file"
                 f"{suggestion(track, shipped_track_names())}"
             )
-    env["reward"] = _resolve_reward(env["reward"], path.parent, src)
+    env["reward"] = _resolve_reward(env["reward"], path.parent, where("env.reward"))
     if "num_cars" in env and stage != "multicar":
-        raise PresetError(f"{src}: env.num_cars is only for stage 'multicar' (stage is {stage!r})")
+        raise PresetError(
+            f"{where('env.num_cars')}: env.num_cars is only for stage 'multicar' (stage is {stage!r})"
+        )
     for key in ("grid_spacing", "start_slots"):
         if key in env and stage not in ("multicar", "fixed_opponent"):
-            raise PresetError(f"{src}: env.{key} is only for races (stage is {stage!r})")
+            raise PresetError(
+                f"{where('env.' + key)}: env.{key} is only for races (stage is {stage!r})"
+            )
     if stage == "time_trial" and (env.get("obstacles") or env.get("bots")):
         raise PresetError(
             f"{src}: stage 'time_trial' has no env.obstacles or env.bots; "
@@ -391,15 +453,18 @@ def check_config(config: dict[str, Any], path: Path) -> None:
     }
     for key, value in positive.items():
         if value < 1:
-            raise PresetError(f"{src}: {key} must be >= 1, got {value}")
+            raise PresetError(f"{where(key)}: {key} must be >= 1, got {value}")
     for key in ("total_steps", "eval_every", "checkpoint_every"):
         if config["train"][key] < 0:
-            raise PresetError(f"{src}: train.{key} must be >= 0, got {config['train'][key]}")
+            raise PresetError(
+                f"{where('train.' + key)}: train.{key} must be >= 0, got {config['train'][key]}"
+            )
     # The option dataclasses check their own values; report them as preset errors.
     checks: list[tuple[str, Any]] = [
         ("learner", lambda: entry.make_config(_learner_fields(config["learner"]), config["seed"])),
         ("env.camera", lambda: CameraConfig(**_tuples(env.get("camera", {})))),
         ("env.lidar", lambda: LidarConfig(**_tuples(env.get("lidar", {})))),
+        ("env.speed_range", lambda: _check_speed_range(env["speed_range"])),
     ]
     if isinstance(env.get("image_randomization"), Mapping):
         checks.append(
@@ -413,7 +478,17 @@ def check_config(config: dict[str, Any], path: Path) -> None:
         try:
             build()
         except (ValueError, TypeError) as exc:
-            raise PresetError(f"{src}: {key}: {str(exc).splitlines()[0]}") from exc
+            raise PresetError(f"{where(key)}: {key}: {str(exc).splitlines()[0]}") from exc
+
+
+def _check_speed_range(speed_range: Sequence[float]) -> None:
+    car = CarSpec()
+    lo, hi = speed_range
+    if not car.min_speed <= lo < hi <= car.max_speed:
+        raise PresetError(
+            f"must satisfy {car.min_speed:g} <= low < high <= {car.max_speed:g} m/s, "
+            f"got {list(speed_range)}"
+        )
 
 
 def _tuples(d: Mapping[str, Any]) -> dict[str, Any]:

@@ -4,12 +4,19 @@ preparing the directory for a new, resumed or overwritten run."""
 from __future__ import annotations
 
 import csv
+import json
+import math
+import os
 import shutil
+import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from racing.errors import RacingError
 from racing.experiment.presets import PresetError, load_preset
+from robust_marl.common.checkpoint import load_checkpoint, remove_stale_temporaries
 
 
 @dataclass(frozen=True)
@@ -47,6 +54,11 @@ class RunPaths:
     def status(self) -> Path:
         """``run.json``: finished or interrupted, steps and time, written as a session ends."""
         return self.root / "run.json"
+
+    @property
+    def best_record(self) -> Path:
+        """``best.json``: score, scalars and step of ``best.pt`` (written after it)."""
+        return self.root / "checkpoints" / "best.json"
 
     @property
     def eval_dir(self) -> Path:
@@ -89,8 +101,11 @@ class CsvLog:
         if keep_until is not None and path.is_file():
             with path.open(newline="") as fh:
                 for row in csv.DictReader(fh):
-                    vals = {k: float(v) for k, v in row.items() if v not in ("", None)}
-                    if vals.get("global_step", 0.0) <= keep_until:
+                    try:
+                        vals = {k: float(v) for k, v in row.items() if k and v not in ("", None)}
+                    except (TypeError, ValueError):
+                        continue  # a damaged row (a write cut short): drop it
+                    if "global_step" in vals and vals["global_step"] <= keep_until:
                         self.rows.append(vals)
             self._rewrite()
         elif path.exists():
@@ -99,13 +114,17 @@ class CsvLog:
     def _rewrite(self) -> None:
         rest = sorted({k for r in self.rows for k in r} - {"global_step", "time"})
         self.columns = ["global_step", "time", *rest]
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         tmp = self.path.with_suffix(".csv.tmp")
-        with tmp.open("w", newline="") as fh:
-            w = csv.DictWriter(fh, self.columns)
-            w.writeheader()
-            w.writerows(self.rows)
-        tmp.replace(self.path)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            with tmp.open("w", newline="") as fh:
+                w = csv.DictWriter(fh, self.columns)
+                w.writeheader()
+                w.writerows(self.rows)
+            tmp.replace(self.path)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise RacingError(f"{self.path}: cannot write ({exc.strerror or exc})") from exc
 
     def write(self, row: dict[str, float]) -> None:
         """Append a row; a row with new columns rewrites the file with the wider header."""
@@ -113,8 +132,16 @@ class CsvLog:
         if set(row) - set(self.columns):
             self._rewrite()
             return
-        with self.path.open("a", newline="") as fh:
-            csv.DictWriter(fh, self.columns).writerow(row)
+        try:
+            with self.path.open("a", newline="") as fh:
+                csv.DictWriter(fh, self.columns).writerow(row)
+        except OSError as exc:
+            raise RacingError(f"{self.path}: cannot write ({exc.strerror or exc})") from exc
+
+    def last_step(self, prefix: str) -> int:
+        """The global step of the last row with a ``prefix`` column (-1: none)."""
+        steps = [int(r["global_step"]) for r in self.rows if any(k.startswith(prefix) for k in r)]
+        return max(steps, default=-1)
 
 
 def tensorboard_writer(root: Path) -> Any:
@@ -124,28 +151,187 @@ def tensorboard_writer(root: Path) -> Any:
     return SummaryWriter(str(root / "tensorboard"))
 
 
-def prepare_run_dir(run: RunPaths, resume: bool, overwrite: bool) -> None:
-    """Check the directory for a new, resumed or overwritten run (clearing an old run's files).
+def write_text(path: Path, text: str) -> None:
+    """Write a small file atomically (temporary file, then rename); a filesystem
+    error (permissions, a full disk) is one line naming the file."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    try:
+        tmp.write_text(text)
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise RacingError(f"{path}: cannot write ({exc.strerror or exc})") from exc
 
-    An existing run is never cleared without ``overwrite``: that is the user's training time.
-    """
+
+def check_writable_path(path: Path, flag: str, is_dir: bool = False) -> None:
+    """Fail in one line, before any work, when ``path`` (a file to write, or with
+    ``is_dir`` a folder to fill) cannot be created: it or a parent is a file, the
+    nearest existing folder is not writable (tried with a temporary file, since
+    root ignores permission bits but not an immutable folder)."""
+    p = Path(path)
+    if p.exists():
+        if is_dir and not p.is_dir():
+            raise RacingError(f"{flag} {p}: is a file, not a directory")
+        if not is_dir and p.is_dir():
+            raise RacingError(f"{flag} {p}: is a directory, not a file")
+    folder = p if is_dir else p.parent
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise RacingError(f"{flag} {p}: {existing} is a file, not a directory")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".race-probe-", dir=existing)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        raise RacingError(
+            f"{flag} {p}: cannot write in {existing} ({exc.strerror or exc})"
+        ) from exc
+    if not is_dir and p.exists():
+        try:
+            with p.open("ab"):
+                pass
+        except OSError as exc:
+            raise RacingError(f"{flag} {p}: cannot write ({exc.strerror or exc})") from exc
+
+
+#: Where ``--overwrite`` keeps the old run until the new one has its first checkpoint.
+ASIDE = ".replaced"
+#: The entries of a run directory that a new run replaces (anything else is left).
+RUN_ENTRIES = ("config.toml", "metrics.csv", "learning_curve.png", "run.json",
+               "checkpoints", "eval", "tensorboard")  # fmt: skip
+
+
+def recover_aside(run: RunPaths, say: Callable[[str], None] = print) -> None:
+    """Finish what a killed ``--overwrite`` start left: the old run set aside in
+    ``ASIDE``. With a checkpoint of the new run, the old one is deleted; without, the
+    new start never got going and the old run is put back."""
+    aside = run.root / ASIDE
+    if not aside.is_dir():
+        return
+    if run.checkpoint.is_file():
+        shutil.rmtree(aside, ignore_errors=True)
+        return
+    for name in RUN_ENTRIES:
+        old = aside / name
+        if old.exists():
+            _remove(run.root / name)
+            old.replace(run.root / name)
+    shutil.rmtree(aside, ignore_errors=True)
+    say(f"{run.root}: restored the run that an interrupted --overwrite had set aside")
+
+
+def _remove(p: Path) -> None:
+    if p.is_dir() and not p.is_symlink():
+        shutil.rmtree(p)
+    elif p.exists() or p.is_symlink():
+        p.unlink()
+
+
+def check_run_dir(run: RunPaths, resume: bool, overwrite: bool) -> None:
+    """Everything about ``--out`` that can fail, checked without changing it."""
+    check_writable_path(run.root, "--out", is_dir=True)
     if resume:
         if not run.config.is_file():
             raise PresetError(f"--resume: {run.root} is not a run directory (no config.toml)")
         if not run.checkpoint.is_file():
-            raise PresetError(f"--resume: {run.root} has no checkpoint to resume from")
-        return
-    if run.exists():
-        if not overwrite:
             raise PresetError(
-                f"{run.root} already holds a run; continue it with --resume, "
-                "or pick another --out, or start over with --overwrite"
+                f"--resume: {run.root} has no checkpoint to resume from; "
+                "start it again without --resume"
             )
-        for p in (run.config, run.metrics, run.curve, run.status):
-            p.unlink(missing_ok=True)
-        for d in (run.root / "checkpoints", run.eval_dir, run.root / "tensorboard"):
-            shutil.rmtree(d, ignore_errors=True)
-    run.root.mkdir(parents=True, exist_ok=True)
+        return
+    if run.checkpoint.is_file() and not overwrite:
+        raise PresetError(
+            f"{run.root} already holds a run; continue it with --resume, "
+            "or pick another --out, or start over with --overwrite"
+        )
+
+
+def prepare_run_dir(run: RunPaths, resume: bool, overwrite: bool) -> None:
+    """Check ``--out`` (:func:`check_run_dir`) and clear it for a new run at once.
+
+    For commands whose start cannot fail half-way (``race distill``); ``race train``
+    uses :class:`RunStart`, which keeps an overwritten run until the new one has its
+    first checkpoint."""
+    check_run_dir(run, resume, overwrite)
+    try:
+        if not resume:
+            for name in RUN_ENTRIES:
+                _remove(run.root / name)
+        run.root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise RacingError(f"--out {run.root}: cannot prepare ({exc.strerror or exc})") from exc
+
+
+class RunStart:
+    """The disk side of starting a run, undone if the start fails.
+
+    Entering creates the folder and (``overwrite``) moves the old run's entries into
+    ``ASIDE``; :meth:`commit`, called once the new run has its first checkpoint,
+    deletes them. An exception before the commit deletes what the new start wrote
+    (and a folder it created) and puts the old run back: a failed start leaves the
+    directory as it was.
+    """
+
+    def __init__(self, run: RunPaths, resume: bool) -> None:
+        self.run = run
+        self.resume = resume
+        self.created = False
+        self.committed = resume
+        self.aside = run.root / ASIDE
+
+    def __enter__(self) -> RunStart:
+        root = self.run.root
+        try:
+            if not root.exists():
+                root.mkdir(parents=True)
+                self.created = True
+            if not self.resume:
+                present = [n for n in RUN_ENTRIES if (root / n).exists()]
+                if present:
+                    self.aside.mkdir(exist_ok=True)
+                    for name in present:
+                        (root / name).replace(self.aside / name)
+        except OSError as exc:
+            self._undo()
+            raise RacingError(f"--out {root}: cannot prepare ({exc.strerror or exc})") from exc
+        return self
+
+    def commit(self) -> None:
+        shutil.rmtree(self.aside, ignore_errors=True)
+        self.committed = True
+
+    def _undo(self) -> None:
+        root = self.run.root
+        if self.created:
+            shutil.rmtree(root, ignore_errors=True)
+            return
+        for name in RUN_ENTRIES:
+            old = self.aside / name
+            try:
+                _remove(root / name)
+                if old.exists():
+                    old.replace(root / name)
+            except OSError:
+                pass
+        shutil.rmtree(self.aside, ignore_errors=True)
+
+    def __exit__(self, kind: object, exc: object, tb: object) -> None:
+        if exc is not None and not self.committed:
+            self._undo()
+
+
+def tidy_checkpoints(run: RunPaths) -> list[Path]:
+    """Remove temporary files that a killed save or log write left (on resume)."""
+    removed = remove_stale_temporaries(run.root / "checkpoints")
+    for p in run.root.glob(".*.tmp"):
+        p.unlink(missing_ok=True)
+        removed.append(p)
+    for p in run.root.glob("*.csv.tmp"):
+        p.unlink(missing_ok=True)
+        removed.append(p)
+    return removed
 
 
 def resumed_config(run: RunPaths, overrides: list[str]) -> dict[str, Any]:
@@ -158,3 +344,49 @@ def resumed_config(run: RunPaths, overrides: list[str]) -> dict[str, Any]:
                 f"--resume: only train.* settings may change (got a change of {key!r})"
             )
     return config
+
+
+# ---------------------------------------------------------------------- the best evaluation
+@dataclass
+class BestEval:
+    """The best evaluation so far: its score (higher is better), scalars and step."""
+
+    score: tuple[float, ...]
+    scalars: dict[str, float]
+    step: int
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "score": [None if not math.isfinite(v) else v for v in self.score],
+            "scalars": self.scalars,
+            "step": self.step,
+        }
+
+    @classmethod
+    def from_json(cls, d: Any) -> BestEval | None:
+        try:
+            score = tuple(-math.inf if v is None else float(v) for v in d["score"])
+            return cls(score, {str(k): float(v) for k, v in d["scalars"].items()}, int(d["step"]))
+        except (KeyError, TypeError, ValueError, AttributeError):
+            return None
+
+
+def read_best(run: RunPaths) -> BestEval | None:
+    """The record of ``best.pt`` (``best.json``, written after it), or None when
+    missing or unreadable."""
+    try:
+        return BestEval.from_json(json.loads(run.best_record.read_text()))
+    except (OSError, ValueError):
+        return None
+
+
+def write_best(run: RunPaths, best: BestEval) -> None:
+    write_text(run.best_record, json.dumps(best.to_json(), indent=2) + "\n")
+
+
+def checkpoint_step(path: Path) -> int | None:
+    """The global step stored in a checkpoint, or None when it cannot be read."""
+    try:
+        return int(load_checkpoint(path)["state"]["global_step"])
+    except (ValueError, KeyError, TypeError):
+        return None

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import math
 import types
 import typing
 from collections.abc import Mapping, Sequence
@@ -25,9 +26,35 @@ class PresetError(RacingError):
 
 
 def closest(word: str, options: Sequence[str]) -> str | None:
-    """The option most like ``word``, or None when nothing is close."""
-    hits = difflib.get_close_matches(word, list(options), n=1, cutoff=0.5)
+    """The option most like ``word``, or None when nothing is close.
+
+    A dotted key is matched on its last part first, among the keys of its own
+    table (``learner.learning_rate`` -> ``learner.lr``, not ``learner.name``):
+    words share a prefix there more often than letters; then on the whole key.
+    """
+    opts = list(options)
+    if "." in word:
+        head, _, last = word.rpartition(".")
+        same = {o.rpartition(".")[2]: o for o in opts if o.rpartition(".")[0] == head}
+        hit = _closest_word(last, list(same))
+        if hit is not None:
+            return same[hit]
+    hits = difflib.get_close_matches(word, opts, n=1, cutoff=0.5)
     return hits[0] if hits else None
+
+
+def _closest_word(word: str, options: Sequence[str]) -> str | None:
+    """difflib's closest, else an option that is a prefix or an abbreviation of ``word``
+    (``lr`` for ``learning_rate``: the initials of its parts)."""
+    hits = difflib.get_close_matches(word, list(options), n=1, cutoff=0.5)
+    if hits:
+        return hits[0]
+    parts = [p for p in word.split("_") if p]
+    initials = "".join(p[0] for p in parts)
+    for o in options:
+        if len(o) >= 2 and (o == initials or word.startswith(o + "_") or o.startswith(word)):
+            return o
+    return None
 
 
 def suggestion(word: str, options: Sequence[str]) -> str:
@@ -79,12 +106,44 @@ class Scalar(Spec):
     def check(self, value: Any, key: str, source: str) -> Any:
         """Accept the exact kind (bool is not an int here); ints pass as floats."""
         if self.kind is float and isinstance(value, int | float) and not isinstance(value, bool):
+            if not math.isfinite(value):
+                raise PresetError(f"{source}: {key} must be a finite number, got {value}")
             return float(value)
         if self.kind is int and isinstance(value, int) and not isinstance(value, bool):
             return value
         if self.kind in (bool, str) and isinstance(value, self.kind):
             return value
         raise self.fail(value, key, source)
+
+
+class Bounded(Spec):
+    """A number within bounds (``low_open``: strictly above ``low``)."""
+
+    def __init__(
+        self,
+        inner: Scalar,
+        low: float | None = None,
+        high: float | None = None,
+        low_open: bool = False,
+    ) -> None:
+        self.inner = inner
+        self.low, self.high, self.low_open = low, high, low_open
+        parts = []
+        if low is not None:
+            parts.append(f"{'>' if low_open else '>='} {low:g}")
+        if high is not None:
+            parts.append(f"<= {high:g}")
+        self.bounds = " and ".join(parts)
+        self.name = f"{inner.name} {self.bounds}".strip()
+
+    def check(self, value: Any, key: str, source: str) -> Any:
+        out = self.inner.check(value, key, source)
+        lo, hi = self.low, self.high
+        if (lo is not None and (out <= lo if self.low_open else out < lo)) or (
+            hi is not None and out > hi
+        ):
+            raise PresetError(f"{source}: {key} must be {self.bounds}, got {out!r}")
+        return out
 
 
 class Choice(Spec):

@@ -26,22 +26,31 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from racing.errors import RacingError, StopRequested
 from racing.experiment.callbacks import GracefulStop, PeriodicEval, RunLogger
 from racing.experiment.envs import (
     make_eval_env,
     make_train_env,
 )
-from racing.experiment.evaluate import EvalResult, run_evaluation
+from racing.experiment.evaluate import EvalResult, eval_scalars, eval_score, run_evaluation
 from racing.experiment.learners import build_learner
 from racing.experiment.plots import plot_curve
 from racing.experiment.presets import dump_toml
 from racing.experiment.registry import LEARNERS
 from racing.experiment.run_dir import (
+    BestEval,
     CsvLog,
     RunPaths,
+    RunStart,
+    check_run_dir,
+    checkpoint_step,
     find_run,
-    prepare_run_dir,
+    read_best,
+    recover_aside,
     tensorboard_writer,
+    tidy_checkpoints,
+    write_best,
+    write_text,
 )
 from robust_marl.common.checkpoint import load_checkpoint
 from robust_marl.common.training import (
@@ -76,29 +85,81 @@ def train_run(
     ray: RaySettings | None = None,
 ) -> TrainSummary:
     """Train the learner of ``config`` into ``run_dir`` (see the module docstring);
-    ``ray``: with its env steps on a Ray cluster (:mod:`racing.experiment.distributed`)."""
+    ``ray``: with its env steps on a Ray cluster (:mod:`racing.experiment.distributed`).
+
+    Everything that can be checked is checked before the directory changes: the
+    ``--out`` path, the run there, the warm-start checkpoint, the envs (track,
+    reward file, camera) and the learner. The start itself (:class:`RunStart`)
+    writes the config and a first checkpoint at the starting step; if it fails, the
+    directory is left as it was (an overwritten run is put back).
+    """
     run = RunPaths(run_dir)
-    prepare_run_dir(run, resume, overwrite)
+    recover_aside(run, say)
+    check_run_dir(run, resume, overwrite)
     entry = LEARNERS[config["learner"]["name"]]
     warm: Path | None = None
     if init_from is not None:
         warm = find_run(init_from)[1] if Path(init_from).is_dir() else Path(init_from)
         load_checkpoint(warm)  # a missing or corrupt file fails here, before any work
-    run.config.write_text(dump_toml(config))
+    config_text = dump_toml(config)
     episodes: list[dict[str, float]] = []
-    env = make_train_env(config, episodes)
-    eval_env = make_eval_env(config, training=True)
+    stopper = GracefulStop(discard=episodes)
+    # From here a signal stops cleanly: before training nothing is kept (a start in
+    # progress is undone), during training the run stops within a step and saves.
+    with stopper:
+        return _session(config, run, resume, warm, entry, config_text, episodes, stopper,
+                        progress, say, ray)  # fmt: skip
+
+
+def _session(
+    config: dict[str, Any],
+    run: RunPaths,
+    resume: bool,
+    warm: Path | None,
+    entry: Any,
+    config_text: str,
+    episodes: list[dict[str, float]],
+    stopper: GracefulStop,
+    progress: bool,
+    say: Callable[[str], None],
+    ray: RaySettings | None,
+) -> TrainSummary:
+    """The part of :func:`train_run` under the stop-signal handlers."""
+    with stopper.interruptible():  # building envs can take long: a signal ends it
+        env = make_train_env(config, episodes, guard=stopper.interruptible)
+    try:
+        with stopper.interruptible():
+            eval_env = make_eval_env(config, training=True)
+    except BaseException:
+        env.close()
+        raise
     started_ray = False
     learner: Any = None
     try:
-        learner = build_learner(entry, config, env)
+        with stopper.interruptible():
+            learner = build_learner(entry, config, env)
+        obs_kind = str(config["env"]["observation"])
+        n_eval = int(config["train"]["eval_episodes"])
+        seed = int(config["eval"]["seed"])
+
+        def evaluate(lrn: Any) -> EvalResult:
+            with stopper.interruptible():
+                return run_evaluation(lrn, eval_env, n_eval, seed, obs_kind)
+
         start = 0
+        best: BestEval | None = None
         if resume:
-            learner.load(run.checkpoint)
+            removed = tidy_checkpoints(run)
+            if removed:
+                say(f"removed {len(removed)} temporary file(s) an interrupted write left")
+            with stopper.interruptible():
+                best = _resumed_best(run, learner, evaluate, say)
+                learner.load(run.checkpoint)
             start = int(learner.global_step)
             say(f"resuming {run.root} from step {start:,}")
         elif warm is not None:
-            loaded = entry.warm_start(learner, warm)
+            with stopper.interruptible():
+                loaded = entry.warm_start(learner, warm)
             say(f"warm start from {warm}: {', '.join(loaded)}")
         if ray is not None:
             from racing.experiment.distributed import connect, ray_learner
@@ -106,18 +167,26 @@ def train_run(
             started_ray = connect(ray)
             learner = ray_learner(config, learner, ray, episodes)
             say(f"ray: {len(learner.pool)} rollout workers")
+        with RunStart(run, resume) as begun:
+            write_text(run.config, config_text)
+            if not resume:
+                # The first checkpoint, at the starting step: from here the run can be
+                # resumed, and an overwritten run is no longer needed.
+                learner.save(run.checkpoint)
+            begun.commit()
         log = CsvLog(run.metrics, keep_until=start if resume else None)
         tb = tensorboard_writer(run.root)
-        obs_kind = str(config["env"]["observation"])
-        n_eval = int(config["train"]["eval_episodes"])
-        seed = int(config["eval"]["seed"])
 
-        def evaluate(lrn: Any) -> EvalResult:
-            return run_evaluation(lrn, eval_env, n_eval, seed, obs_kind)
-
-        stopper = GracefulStop()
         ev = PeriodicEval(
-            evaluate, int(config["train"]["eval_every"]), log, stopper, tb, run.best_checkpoint
+            evaluate,
+            int(config["train"]["eval_every"]),
+            log,
+            stopper,
+            tb,
+            run.best_checkpoint,
+            best=best,
+            on_best=lambda b: write_best(run, b),
+            last_step=log.last_step("eval/"),
         )
         callbacks: list[Callback] = [
             stopper,
@@ -126,14 +195,24 @@ def train_run(
             CheckpointCallback(run.checkpoint, int(config["train"]["checkpoint_every"])),
         ]
         t0 = time.perf_counter()
-        with stopper:
-            result = train(learner, env, int(config["train"]["total_steps"]), callbacks)
+        result = train(
+            learner,
+            env,
+            int(config["train"]["total_steps"]),
+            callbacks,
+            interrupts=(StopRequested,),
+        )
         seconds = time.perf_counter() - t0
         total = int(config["train"]["total_steps"])
         stopped = stopper.signum is not None and result.global_step < total
         status = "interrupted" if stopped else "finished"
-        plot_curve(log.rows, run.curve, f"{config['name']} ({entry.name}, seed {config['seed']})")
-        previous = json.loads(run.status.read_text()) if resume and run.status.is_file() else {}
+        try:
+            plot_curve(
+                log.rows, run.curve, f"{config['name']} ({entry.name}, seed {config['seed']})"
+            )
+        except OSError as exc:
+            raise RacingError(f"{run.curve}: cannot write ({exc.strerror or exc})") from exc
+        previous = _read_status(run) if resume else {}
         record = {
             "status": status,
             "global_step": result.global_step,
@@ -148,7 +227,7 @@ def train_run(
             "checkpoint": str(run.checkpoint),
             "signal": signal.Signals(stopper.signum).name if stopped and stopper.signum else None,
         }
-        run.status.write_text(json.dumps(record, indent=2) + "\n")
+        write_text(run.status, json.dumps(record, indent=2) + "\n")
         if tb is not None:
             tb.close()
         signum = stopper.signum if stopped else None
@@ -160,3 +239,38 @@ def train_run(
             disconnect(learner, started_ray)
         env.close()
         eval_env.close()
+
+
+def _read_status(run: RunPaths) -> dict[str, Any]:
+    try:
+        data = json.loads(run.status.read_text())
+    except (OSError, ValueError):
+        return {}
+    return data if isinstance(data, dict) else {}
+
+
+def _resumed_best(
+    run: RunPaths, learner: Any, evaluate: Callable[[Any], EvalResult], say: Callable[[str], None]
+) -> BestEval | None:
+    """The best evaluation a resumed run has to beat.
+
+    ``best.json`` is written after ``best.pt``; when its step is not the step stored
+    in ``best.pt`` (a kill between the two writes, or a run from before the record
+    existed), ``best.pt`` is evaluated again (evaluations are seeded, so this is
+    the score it had). Call before loading the checkpoint to resume from.
+    """
+    if not run.best_checkpoint.is_file():
+        return None
+    best = read_best(run)
+    step = checkpoint_step(run.best_checkpoint)
+    if step is None:
+        say(f"{run.best_checkpoint}: unreadable; a new best evaluation will replace it")
+        return None
+    if best is not None and best.step == step:
+        return best
+    learner.load(run.best_checkpoint)
+    result = evaluate(learner)
+    best = BestEval(tuple(eval_score(result)), eval_scalars(result), step)
+    write_best(run, best)
+    say(f"re-scored {run.best_checkpoint} (step {step:,}): its record was missing")
+    return best

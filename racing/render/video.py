@@ -17,6 +17,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from racing.errors import RacingError
 from racing.render.topdown import MAP_SIZE, TopDownMap
 from racing.sensing.bullet_camera import BulletCamera
 from racing.sensing.camera_config import CameraConfig
@@ -33,7 +34,12 @@ class RaceVideo:
 
     def __init__(self, path: str | Path, race: RaceView, ego: int = 0, fps: float = 15.0) -> None:
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise RacingError(
+                f"{self.path}: cannot create its folder ({exc.strerror or exc})"
+            ) from exc
         self.race = race
         self.ego = ego
         self.map = TopDownMap(race.track)
@@ -47,7 +53,7 @@ class RaceVideo:
             str(self.path), cv2.VideoWriter.fourcc(*"mp4v"), fps, (FRAME_W, FRAME_H)
         )
         if not self.writer.isOpened():
-            raise RuntimeError(f"OpenCV could not open {self.path} for writing (mp4v)")
+            raise RacingError(f"{self.path}: OpenCV could not open it for writing (mp4v)")
         self.frames = 0
 
     def chase_frame(self) -> NDArray[np.uint8]:

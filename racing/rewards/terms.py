@@ -12,13 +12,18 @@ these same terms, which is why the reward is never anything but their weighting.
 from __future__ import annotations
 
 import importlib.util
+import logging
 import math
+import numbers
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from racing.errors import RacingError
+import numpy as np
+
+from racing.errors import RacingError, StopRequested
 
 RewardFunction = Callable[[dict[str, Any]], float]
 
@@ -72,8 +77,10 @@ def load_reward_file(path: str | Path) -> RewardFunction:
     module = importlib.util.module_from_spec(spec)
     try:
         spec.loader.exec_module(module)
-    except Exception as exc:  # a user's file may raise anything at import
-        raise RewardFunctionError(f"{p}: importing failed: {type(exc).__name__}: {exc}") from exc
+    except (KeyboardInterrupt, StopRequested):
+        raise
+    except BaseException as exc:  # a user's file may raise anything at import, sys.exit too
+        raise RewardFunctionError(f"{p}: importing failed: {_what(exc)}") from exc
     fn = getattr(module, "reward_function", None)
     if not callable(fn):
         raise RewardFunctionError(f"{p}: defines no reward_function(params)")
@@ -81,26 +88,100 @@ def load_reward_file(path: str | Path) -> RewardFunction:
     return fn
 
 
+def _what(exc: BaseException) -> str:
+    """One line about an exception from user code (``sys.exit(3)`` said as such)."""
+    if isinstance(exc, SystemExit):
+        return f"it called sys.exit({exc.code!r})"
+    text = str(exc).splitlines()[0] if str(exc) else ""
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+def _fresh(value: Any) -> Any:
+    """A copy of a params value: lists and dicts anew (so user code cannot change what
+    the next step or another car sees), immutable scalars and tuples shared."""
+    if isinstance(value, list):
+        return [_fresh(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _fresh(v) for k, v in value.items()}
+    return value
+
+
+#: A reward call slower than this on average (over SLOW_REWARD_CALLS calls) or once
+#: slower than SLOW_REWARD_ONCE_S is reported: the simulator's own step costs ~1 ms.
+SLOW_REWARD_S = 0.010
+SLOW_REWARD_CALLS = 20
+SLOW_REWARD_ONCE_S = 0.5
+_log = logging.getLogger("racing.rewards")
+
+
+@dataclass
+class _Timing:
+    calls: int = 0
+    seconds: float = 0.0
+    warned: bool = False
+
+
+_TIMINGS: dict[int, _Timing] = {}
+
+
+def _timing(fn: RewardFunction) -> _Timing:
+    t = getattr(fn, "__reward_timing__", None)
+    if isinstance(t, _Timing):
+        return t
+    t = _Timing()
+    try:
+        fn.__reward_timing__ = t  # type: ignore[attr-defined]
+    except (AttributeError, TypeError):  # a builtin or a bound method: keep it here
+        t = _TIMINGS.setdefault(id(fn), t)
+    return t
+
+
 def call_reward_function(fn: RewardFunction, params: dict[str, Any]) -> float:
-    """Call a reward function and check that it returned a finite number."""
+    """Call a reward function on a copy of ``params`` and check that it returned a
+    finite real number (not a bool or a string); a slow function is reported once."""
     name = getattr(fn, "__reward_source__", getattr(fn, "__name__", repr(fn)))
+    step = params.get("steps")
+    timing = _timing(fn)
+    t0 = time.perf_counter()
     try:
-        value = fn(params)
-    except Exception as exc:
+        value = fn(_fresh(params))
+    except (KeyboardInterrupt, StopRequested):
+        raise
+    except BaseException as exc:  # SystemExit and friends too: one line, not an exit
         raise RewardFunctionError(
-            f"reward function {name} raised {type(exc).__name__}: {exc} (at step {params.get('steps')})"
+            f"reward function {name} failed at step {step}: {_what(exc)}"
         ) from exc
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise RewardFunctionError(
-            f"reward function {name} returned {value!r}, not a number"
-        ) from exc
-    if not math.isfinite(out):
-        raise RewardFunctionError(
-            f"reward function {name} returned {out} at step {params.get('steps')}"
+    dt = time.perf_counter() - t0
+    timing.calls += 1
+    timing.seconds += dt
+    if not timing.warned and (
+        dt > SLOW_REWARD_ONCE_S
+        or (timing.calls >= SLOW_REWARD_CALLS and timing.seconds / timing.calls > SLOW_REWARD_S)
+    ):
+        timing.warned = True
+        per = timing.seconds / timing.calls
+        _log.warning(
+            "reward function %s is slow: %.3g s per call over %d call(s) (more than %g ms); "
+            "every env step calls it once per car",
+            name,
+            per,
+            timing.calls,
+            SLOW_REWARD_S * 1e3,
         )
+    if isinstance(value, bool | np.bool_) or not isinstance(value, numbers.Real):
+        raise RewardFunctionError(
+            f"reward function {name} returned {_short(value)} at step {step}, not a real number"
+        )
+    out = float(value)
+    if not math.isfinite(out):
+        raise RewardFunctionError(f"reward function {name} returned {out} at step {step}")
     return out
+
+
+def _short(value: Any) -> str:
+    text = repr(value)
+    text = text if len(text) <= 40 else text[:37] + "..."
+    return f"{type(value).__name__} {text}"
 
 
 # ---------------------------------------------------------------------- built-in functions

@@ -59,6 +59,7 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from racing.errors import RacingError
 from racing.sensing.raster import MODE_GRAY, MODE_LABEL, MODE_RGB, compose_gray, draw_boxes
 from racing.sim.world import (
     BORDER_RGBA,
@@ -97,6 +98,9 @@ CLASS_SKY, CLASS_GROUND, CLASS_ROAD, CLASS_BORDER, CLASS_CENTERLINE, CLASS_OBJEC
 
 _TEXEL = 0.01  # metres per texel of the coverage textures
 _SUPERSAMPLE = 8  # rasterisation sub-texels per texel side (edges to about 1 mm)
+#: The largest flat-layer texture (texels): ~40 x 40 m of ground, above every
+#: DeepRacer track (the largest spans ~25 m).
+MAX_TEXELS = 16_000_000
 _SHADE_TEXEL = 0.04  # metres per texel of the (smooth) paint-colour texture
 
 
@@ -293,6 +297,14 @@ def scene_textures(world: World) -> _Textures:
     lo, hi = world.ground_extent
     origin = np.asarray(lo, dtype=np.float64)
     shape = (math.ceil((hi[1] - lo[1]) / _TEXEL), math.ceil((hi[0] - lo[0]) / _TEXEL))
+    if shape[0] * shape[1] > MAX_TEXELS:
+        # Building costs ~1 s per million texels: refuse rather than sit for minutes.
+        side = math.sqrt(MAX_TEXELS) * _TEXEL
+        raise RacingError(
+            f"track {t.name!r} is too large for the camera: its ground is "
+            f"{hi[0] - lo[0]:.0f} x {hi[1] - lo[1]:.0f} m, the camera's {_TEXEL * 100:g} cm "
+            f"textures cover at most about {side:.0f} x {side:.0f} m; use observation 'state'"
+        )
     road_cov = _coverage(_strip_triangles(t.inner, t.outer), origin, shape)
     bw = world.config.border_width / 2
     border = _coverage(_band_quads(t.inner, bw) + _band_quads(t.outer, bw), origin, shape)

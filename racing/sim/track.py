@@ -173,6 +173,44 @@ def _signed_area(points: NDArray[np.float64]) -> float:
     return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
 
+#: Sizes a DeepRacer car can drive: the physics runs in float32 (1 mm resolution at
+#: 10 km from the origin), the camera's textures and the centre-line dashes grow with
+#: the track's extent, and real tracks are 0.6 - 2 m wide within about 25 m.
+MAX_COORDINATE_M = 10_000.0
+MAX_EXTENT_M = 2_000.0
+MIN_WIDTH_M = 0.1
+MAX_WIDTH_M = 20.0
+
+
+def _size_problem(data: NDArray[np.float64]) -> str | None:
+    """Why a finite (N, 6) route is outside what the simulator drives, or None."""
+    pts = data.reshape(-1, 2)
+    far = np.abs(pts).max(axis=1)
+    if far.max() > MAX_COORDINATE_M:
+        row = int(np.argmax(far)) // 3
+        return (
+            f"row {row} lies {far.max():.3g} m from the origin; coordinates must be within "
+            f"{MAX_COORDINATE_M:g} m (units are metres)"
+        )
+    extent = np.ptp(pts, axis=0)
+    if extent.max() > MAX_EXTENT_M:
+        off = np.abs(pts - np.median(pts, axis=0)).max(axis=1)
+        row = int(np.argmax(off)) // 3
+        return (
+            f"the track spans {extent[0]:.4g} x {extent[1]:.4g} m (at most {MAX_EXTENT_M:g} m "
+            f"a side; farthest from the rest: row {row}; units are metres)"
+        )
+    width = np.linalg.norm(data[:, 2:4] - data[:, 4:6], axis=1)
+    for row in (int(np.argmin(width)), int(np.argmax(width))):
+        w = float(width[row])
+        if 0 < w < MIN_WIDTH_M or w > MAX_WIDTH_M:
+            return (
+                f"track width {w:.3g} m at row {row} is outside {MIN_WIDTH_M:g} - "
+                f"{MAX_WIDTH_M:g} m (units are metres)"
+            )
+    return None
+
+
 def _cross(ax: ArrayLike, ay: ArrayLike, bx: ArrayLike, by: ArrayLike) -> NDArray[np.float64]:
     return np.asarray(ax) * np.asarray(by) - np.asarray(ay) * np.asarray(bx)
 
@@ -596,6 +634,9 @@ class Track:
         if bad.any():
             row = int(np.argwhere(bad)[0, 0])
             raise fail(f"non-finite value (NaN or inf) at row {row}")
+        problem = _size_problem(data)
+        if problem is not None:
+            raise fail(problem)
         center, inner, outer = data[:, 0:2], data[:, 2:4], data[:, 4:6]
         scale = float(np.ptp(data.reshape(-1, 2), axis=0).max())
         if scale <= 0:
@@ -627,7 +668,10 @@ class Track:
         misaligned = _check_sides(track, fail)
 
         if closed:
-            a_c, a_i, a_o = (abs(_signed_area(p[:-1])) for p in (center, inner, outer))
+            # Centred first: the shoelace sum of coordinates far from the origin cancels
+            # large terms and loses the area's digits.
+            mid = center.mean(axis=0)
+            a_c, a_i, a_o = (abs(_signed_area(p[:-1] - mid)) for p in (center, inner, outer))
             if not a_i < a_c < a_o:
                 raise fail(
                     "inner and outer borders swapped (inner border encloses "
@@ -1167,6 +1211,17 @@ def load_track(path: str | Path, *, warn: bool = True) -> Track:
     p = Path(path)
     if p.suffix != ".npy":
         raise TrackFormatError(f"{p}: not a .npy route file")
+    try:
+        with p.open("rb") as fh:
+            magic = fh.read(6)
+    except FileNotFoundError:
+        raise TrackFormatError(f"{p}: file not found") from None
+    except OSError as exc:
+        raise TrackFormatError(f"{p}: cannot read ({exc.strerror or exc})") from None
+    if magic != b"\x93NUMPY":
+        # np.load would take it for a pickle; it is more often a CSV or text export.
+        what = "empty" if not magic else "no NumPy header"
+        raise TrackFormatError(f"{p}: not a .npy file ({what}; save routes with numpy.save)")
     try:
         data = np.load(p, allow_pickle=False)
     except FileNotFoundError:

@@ -40,20 +40,50 @@ T = TypeVar("T")
 def save_checkpoint(path: str | os.PathLike[str], payload: Mapping[str, Any]) -> Path:
     """Write ``payload`` (plus format tag) to ``path`` atomically; returns the path."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
     data: dict[str, Any] = {"format": FORMAT, "version": VERSION, **payload}
     data["digest"] = digest(data)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    tmp: str | None = None
     try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
         with os.fdopen(fd, "wb") as fh:
             torch.save(data, fh)
             fh.flush()
             os.fsync(fh.fileno())
         os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+    except BaseException as exc:
+        if tmp is not None:
+            Path(tmp).unlink(missing_ok=True)
+        if isinstance(exc, OSError | RuntimeError):
+            # Torch reports a full disk as a RuntimeError ("file write failed").
+            raise ConfigError(
+                f"{path}: cannot write checkpoint ({_write_problem(path, exc)})"
+            ) from exc
         raise
     return path
+
+
+def _write_problem(path: Path, exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    try:
+        if os.statvfs(path.parent).f_bavail * os.statvfs(path.parent).f_frsize < 1 << 20:
+            return "No space left on device"
+    except OSError:
+        pass
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    return text[:100]
+
+
+def remove_stale_temporaries(folder: str | os.PathLike[str]) -> list[Path]:
+    """Delete the ``.NAME.*.tmp`` files an interrupted save (kill -9) left in ``folder``;
+    returns them. Only for a folder no other process is saving into."""
+    removed = []
+    for p in Path(folder).glob(".*.tmp"):
+        if p.is_file():
+            p.unlink(missing_ok=True)
+            removed.append(p)
+    return removed
 
 
 def load_checkpoint(path: str | os.PathLike[str], kind: str | None = None) -> dict[str, Any]:
@@ -63,9 +93,10 @@ def load_checkpoint(path: str | os.PathLike[str], kind: str | None = None) -> di
         raise ConfigError(f"{path}: checkpoint file not found")
     try:
         data = torch.load(path, map_location="cpu", weights_only=True)
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read checkpoint ({exc.strerror or exc})") from exc
     except Exception as exc:  # torch raises many types for damaged files
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise ConfigError(f"{path}: corrupt or unreadable checkpoint ({msg})") from exc
+        raise ConfigError(f"{path}: {_load_problem(path, exc)}") from exc
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise ConfigError(f"{path}: not a robust_marl checkpoint")
     if data.get("version") != VERSION:
@@ -76,6 +107,29 @@ def load_checkpoint(path: str | os.PathLike[str], kind: str | None = None) -> di
     if kind is not None and data.get("kind") != kind:
         raise ConfigError(f"{path}: checkpoint is for {data.get('kind')!r}, expected {kind!r}")
     return data
+
+
+def _load_problem(path: Path, exc: Exception) -> str:
+    """A short reason for a failed load. Torch's own text is long and, for a file
+    holding other objects, advises loading with ``weights_only=False``, which would
+    run whatever code the file carries: not advice to pass on."""
+    text = str(exc)
+    size = path.stat().st_size if path.exists() else 0
+    if size == 0:
+        return "empty checkpoint file (0 bytes; an interrupted copy?)"
+    with path.open("rb") as fh:
+        zipped = fh.read(4) == b"PK\x03\x04"
+    if "Weights only load failed" in text:
+        if not zipped:
+            return "not a checkpoint file (not a torch archive)"
+        return (
+            "checkpoint holds objects other than tensors; refused unread (loading could run code)"
+        )
+    if "zip archive" in text or "central directory" in text or not zipped:
+        return f"corrupt or truncated checkpoint ({size:,} bytes; not a complete torch archive)"
+    first = text.splitlines()[0] if text else type(exc).__name__
+    first = first.split(". ")[0]
+    return f"corrupt or unreadable checkpoint ({first[:100]})"
 
 
 def digest(obj: Any) -> str:

@@ -67,6 +67,8 @@ class TrainContext:
     start_time: float
     stop: bool = False
     last: dict[str, float] = field(default_factory=dict)
+    #: An ``interrupts`` exception ended the loop inside a step (that step is dropped).
+    interrupted: BaseException | None = None
 
     @property
     def step(self) -> int:
@@ -240,8 +242,19 @@ def train(
     total_steps: int,
     callbacks: Sequence[Callback] = (),
     progress: bool = False,
+    interrupts: tuple[type[BaseException], ...] = (),
 ) -> TrainResult:
-    """Run ``learner`` on ``env`` until ``learner.global_step >= total_steps``."""
+    """Run ``learner`` on ``env`` until ``learner.global_step >= total_steps``.
+
+    An exception of a type in ``interrupts`` raised inside ``advance`` or a callback
+    (a stop signal that should not wait for a whole rollout) ends the loop as a
+    callback's stop does: ``on_end`` still runs and ``ctx.interrupted`` holds the
+    exception. Raised inside ``advance`` it drops the step in progress, so it must
+    come from the env's step, where the learner is still as it was before the step
+    (PPO counts and updates only after a full rollout; MADDPG stores and counts
+    after the env step); raised in a callback, the later callbacks of that report
+    are skipped.
+    """
     if total_steps < 0:
         raise ConfigError(f"total_steps must be >= 0, got {total_steps}")
     ctx = TrainContext(learner, env, total_steps, time.perf_counter())
@@ -251,9 +264,13 @@ def train(
     bar = tqdm(total=total_steps, initial=learner.global_step, disable=not progress, unit="step")
     try:
         while learner.global_step < total_steps and not ctx.stop:
-            report = learner.advance(env)
-            for cb in callbacks:
-                cb.on_report(ctx, report)
+            try:
+                report = learner.advance(env)
+                for cb in callbacks:
+                    cb.on_report(ctx, report)
+            except interrupts as exc:
+                ctx.interrupted, ctx.stop = exc, True
+                break
             bar.update(report.steps)
             if progress and report.episodes:
                 bar.set_postfix(episode_metrics(report.episodes), refresh=False)

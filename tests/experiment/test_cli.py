@@ -312,9 +312,17 @@ def test_sigterm_saves_a_checkpoint_and_resume_continues_from_it(tmp_path: Path)
     )
     ckpt = out / "checkpoints" / "last.pt"
     deadline = time.monotonic() + 90
-    while not ckpt.exists() and time.monotonic() < deadline and proc.poll() is None:
+
+    def trained() -> bool:
+        # The start writes a checkpoint at step 0; wait for one from training.
+        try:
+            return bool(load_checkpoint(ckpt)["state"]["global_step"] >= 64)
+        except ValueError:
+            return False
+
+    while not trained() and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.2)
-    assert ckpt.exists(), proc.communicate()[1]
+    assert trained(), proc.communicate()[1]
     proc.send_signal(signal.SIGTERM)
     stdout, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM, stderr
