@@ -39,7 +39,7 @@ def mean_return(learner: MAPPO, episodes: int = 20) -> float:
     )
 
 
-@pytest.mark.parametrize("share", [True, False], ids=["shared", "per-agent"])
+@pytest.mark.parametrize("share", [True, False], ids=["one-actor", "per-agent"])
 def test_mappo_learns_to_meet_at_the_target(share: bool) -> None:
     env = MeetAtTargetEnv()
     learner = MAPPO.from_env(env, small_cfg(share_actor=share))
