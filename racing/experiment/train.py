@@ -166,7 +166,8 @@ def _session(
 
             started_ray = connect(ray)
             learner = ray_learner(config, learner, ray, episodes)
-            say(f"ray: {len(learner.pool)} rollout workers")
+            nodes = len(set(learner.pool.nodes()))
+            say(f"ray: {len(learner.pool)} rollout workers on {nodes} node{'s' * (nodes > 1)}")
         with RunStart(run, resume) as begun:
             write_text(run.config, config_text)
             if not resume:

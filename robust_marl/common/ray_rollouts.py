@@ -115,6 +115,11 @@ class _Worker:
     def pid(self) -> int:
         return os.getpid()
 
+    def node(self) -> str:
+        import ray
+
+        return str(ray.get_runtime_context().get_node_id())
+
     def close(self) -> None:
         close = getattr(self.obj, "close", None)
         if close is not None:
@@ -188,6 +193,10 @@ class WorkerPool:
     def pids(self) -> list[int]:
         """The process id of every worker (a restarted worker has a new one)."""
         return list(self._ray.get([a.pid.remote() for a in self.actors]))
+
+    def nodes(self) -> list[str]:
+        """The Ray node id each worker runs on (how many machines the pool spans)."""
+        return list(self._ray.get([a.node.remote() for a in self.actors]))
 
     def shutdown(self, timeout: float = 10.0) -> None:
         """Close every worker's envs, then end the actors (no restart)."""

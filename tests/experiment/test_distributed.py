@@ -160,6 +160,8 @@ def check_ppo_on_ray_same_parameters_and_restart(tmp_path: Path) -> None:
     try:
         train(ray_ppo, None, 3 * 16 * 8)
         before = ray_ppo.pool.pids()
+        # A local cluster is one node: both workers report the same node id.
+        assert len(set(ray_ppo.pool.nodes())) == 1
         assert ray_ppo.global_step == single.global_step == 3 * 16 * 8
         a, b = _params(single), _params(ray_ppo.learner)
         assert all(torch.equal(a[k], b[k]) for k in a), {k: (a[k] - b[k]).abs().max() for k in a}
