@@ -42,10 +42,10 @@ def _vector_envs(
     config: Mapping[str, Any], first: int, count: int, records: list[dict[str, float]]
 ) -> Any:
     """Sub-envs ``first .. first + count - 1`` of the preset's training vector env."""
-    from racing.experiment.envs import env_spec, with_object_features
+    from racing.experiment.envs import train_env_spec, with_object_features
     from robust_marl.algos.ppo import make_vector_env
 
-    stage, opts = env_spec(config)
+    stage, opts = train_env_spec(config)
 
     def one() -> gym.Env[Any, Any]:
         env = make_env(stage, **opts)
@@ -58,9 +58,9 @@ def _vector_envs(
 
 def _parallel_env(config: Mapping[str, Any], worker: int, records: list[dict[str, float]]) -> Any:
     """One copy of the preset's PettingZoo training env."""
-    from racing.experiment.envs import build_env, env_spec
+    from racing.experiment.envs import build_env, train_env_spec
 
-    stage, opts = env_spec(config)
+    stage, opts = train_env_spec(config)
     with quiet_native_output():
         env = build_env(config, stage, opts)
     assert isinstance(env, MultiCarRaceEnv)

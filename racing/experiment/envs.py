@@ -64,6 +64,15 @@ def privileged_key(config: Mapping[str, Any]) -> str:
     return str(config["learner"].get("critic_obs", "") or "")
 
 
+def train_env_spec(config: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
+    """:func:`env_spec` for training envs (here or on Ray workers): a camera run whose
+    value function reads the privileged state trains on observation "both"."""
+    stage, opts = env_spec(config)
+    if privileged_key(config) == "state" and opts["observation"] == "camera":
+        opts["observation"] = "both"
+    return stage, opts
+
+
 def make_train_env(
     config: Mapping[str, Any], sink: list[dict[str, float]], guard: Guard | None = None
 ) -> Any:
@@ -74,9 +83,7 @@ def make_train_env(
     trains on observation "both" (camera for the policy, state + box features for
     the critic); its evaluation envs give the camera alone."""
     entry = LEARNERS[config["learner"]["name"]]
-    stage, opts = env_spec(config)
-    if privileged_key(config) == "state" and opts["observation"] == "camera":
-        opts["observation"] = "both"
+    stage, opts = train_env_spec(config)
     if entry.multi_agent:
         with quiet_native_output():
             env = build_env(config, stage, opts)

@@ -269,3 +269,21 @@ def test_on_a_local_cluster(
     timings["jobs"] = time.perf_counter() - t0
     check_shutdown_leaves_no_process(cluster)
     print(timings)
+
+
+def test_ray_workers_build_the_training_envs_of_a_privileged_critic() -> None:
+    """A camera run whose value function reads the state trains on observation "both";
+    the workers' envs must give the learner that same Dict, not the camera alone."""
+    from racing.experiment.distributed import _vector_envs
+    from racing.experiment.envs import make_train_env
+    from racing.experiment.presets import load_preset
+
+    config = load_preset("stage1_camera", ["learner.num_envs=1"])
+    here = make_train_env(config, [])
+    there = _vector_envs(config, 0, 1, [])
+    try:
+        assert set(here.single_observation_space.spaces) == {"camera", "state"}
+        assert there.single_observation_space == here.single_observation_space
+    finally:
+        here.close()
+        there.close()
