@@ -10,6 +10,12 @@ the centre line as a fraction of the road's half width (+ = left; the car's own
 ``(1, 0, 0)``. It is the
 privileged counterpart of what the camera shows, as the DeepRacer ``params``
 ``objects_location`` / ``objects_distance`` are for reward functions.
+
+``view = "track"`` lists every box from 0.5 m behind the car's centre (one beside
+the car can still be hit); ``view = "camera"`` lists only the boxes inside the
+on-car camera's view frustum (:mod:`racing.sensing.visibility`): the features of a
+teacher whose camera student must copy it, since a student cannot act on a box
+it cannot see (see ``presets/stage1_camera_teacher.toml``).
 """
 
 from __future__ import annotations
@@ -23,23 +29,34 @@ from numpy.typing import NDArray
 
 from racing.envs.race_env import RaceEnv
 from racing.errors import RacingError
+from racing.sensing.camera_config import CameraConfig
 from racing.sensing.features import FEATURE_BOUND
+from racing.sensing.visibility import box_in_view
 
 BEHIND = 0.5  # metres: a box whose centre the car has just passed can still be hit
+#: Which boxes the features list: all near the car, or those the camera shows.
+VIEWS = ("track", "camera")
 
 
 class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
     """Appends ``3 * k`` box features to a RaceEnv's state observation."""
 
-    def __init__(self, env: gym.Env[Any, Any], k: int = 2, horizon: float = 4.0) -> None:
+    def __init__(
+        self, env: gym.Env[Any, Any], k: int = 2, horizon: float = 4.0, view: str = "track"
+    ) -> None:
         super().__init__(env)
         if k < 1:
             raise RacingError(f"object_features must be >= 1 boxes, got {k}")
         if not isinstance(env.unwrapped, RaceEnv):
             raise RacingError("object features need a single-car RaceEnv")
+        if view not in VIEWS:
+            raise RacingError(f"object_features_view must be one of {VIEWS}, got {view!r}")
         self.k = k
         self.horizon = horizon
+        self.view = view
+        self.camera: CameraConfig = env.unwrapped.spec_options.camera_config()
         self._boxes = np.zeros((0, 2))  # distance along the track, lateral / half width
+        self._poses: list[tuple[float, float, float]] = []  # x, y, yaw of each box
         base = env.observation_space
         extra = spaces.Box(
             -FEATURE_BOUND, FEATURE_BOUND, shape=(base_dim(base) + 3 * k,), dtype=np.float32
@@ -55,8 +72,8 @@ class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
         core = self.env.unwrapped.core  # type: ignore[attr-defined]
         world = core.world
         rows = []
-        for b in range(len(world.box_ids)):
-            x, y, _ = world.box_pose(b)
+        self._poses = [world.box_pose(b) for b in range(len(world.box_ids))]
+        for x, y, _ in self._poses:
             proj = core.track.project(np.array([x, y]))
             half = max(float(proj.track_width) / 2, 1e-6)
             rows.append((float(proj.projection_distance), float(proj.lateral) / half))
@@ -82,9 +99,15 @@ class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
                 ahead = np.mod(ahead, track.length)
             ahead -= BEHIND
             order = [i for i in np.argsort(ahead) if -BEHIND <= ahead[i] <= self.horizon]
+            if self.view == "camera":
+                order = [i for i in order if self._visible(i, (st.x, st.y, st.yaw))]
             for slot, i in enumerate(order[: self.k]):
                 out[slot] = (ahead[i] / self.horizon, self._boxes[i, 1], 1.0)
         return out.reshape(-1)
+
+    def _visible(self, box: int, car: tuple[float, float, float]) -> bool:
+        obstacles = self.env.unwrapped.core.config.obstacles  # type: ignore[attr-defined]
+        return box_in_view(self._poses[box], obstacles.size, obstacles.height, car, self.camera)
 
     def observation(self, observation: Any) -> Any:
         """The env's observation with the box features appended to its state vector."""

@@ -135,11 +135,22 @@ def check_pair(teacher: Mapping[str, Any], student: Mapping[str, Any]) -> None:
             f"race distill: the student's value function reads env.object_features = {s_k} "
             f"boxes, the teacher's state has {t_k}: make them equal"
         )
+    t_view, s_view = _view(teacher), _view(student)
+    if student["learner"].get("critic_obs") == "state" and t_k and s_view != t_view:
+        raise PresetError(
+            f"race distill: env.object_features_view differs between teacher ({t_view!r}) "
+            f"and student ({s_view!r}): the student's value function starts from the teacher's"
+        )
+
+
+def _view(config: Mapping[str, Any]) -> str:
+    return str(config["env"].get("object_features_view", "track"))
 
 
 def make_distill_env(
-    student: Mapping[str, Any], teacher_k: int, sink: list[dict[str, float]]
-) -> Any:
+    student: Mapping[str, Any], teacher_k: int, sink: list[dict[str, float]],
+    teacher_view: str = "track",
+) -> Any:  # fmt: skip
     """The student's race as a vector env of observation "both": the camera for the
     student, the state vector (+ the teacher's box features) for the teacher."""
     stage, opts = env_spec(student)
@@ -148,7 +159,7 @@ def make_distill_env(
     def one() -> Any:
         env = make_env(stage, **opts)
         assert isinstance(env, RaceEnv)
-        wrapped = ObjectFeatures(env, teacher_k) if teacher_k > 0 else env
+        wrapped = ObjectFeatures(env, teacher_k, view=teacher_view) if teacher_k > 0 else env
         return EpisodeStats(wrapped, sink)
 
     with quiet_native_output():
@@ -216,7 +227,7 @@ def distill_run(
     run.config.write_text(dump_toml(config))
     t_k = int(t_config["env"].get("object_features", 0))
     episodes: list[dict[str, float]] = []
-    venv = make_distill_env(config, t_k, episodes)
+    venv = make_distill_env(config, t_k, episodes, _view(t_config))
     eval_env = make_eval_env(config, training=True)
     try:
         state_space = venv.single_observation_space.spaces["state"]

@@ -118,6 +118,7 @@ def make_eval_env(
 def with_object_features(config: Mapping[str, Any], env: RaceEnv) -> Any:
     """``env`` wrapped with :class:`ObjectFeatures` when the preset asks for them."""
     k = int(config["env"].get("object_features", 0))
+    view = str(config["env"].get("object_features_view", "track"))
     # A camera-only env (a privileged-critic run acting) has no state to extend.
     sees_state = env.observation_kind in ("state", "both")
-    return ObjectFeatures(env, k) if k > 0 and sees_state else env
+    return ObjectFeatures(env, k, view=view) if k > 0 and sees_state else env

@@ -81,7 +81,10 @@ PRESET_ENV_OVERRIDES: dict[str, Any] = {"observation": "state", "reward": "terms
 RESOLVED_ENV_KEYS = ("track", "observation", "action_space", "speed_range", "reward",
                      "frame_stack", "max_steps", "laps")  # fmt: skip
 #: [env] keys the run builder handles itself (not env options).
-RUN_ENV_KEYS: dict[str, Spec] = {"object_features": Scalar(int)}
+RUN_ENV_KEYS: dict[str, Spec] = {
+    "object_features": Scalar(int),
+    "object_features_view": Choice(("track", "camera")),
+}
 
 
 def _toml_default(value: Any) -> Any:

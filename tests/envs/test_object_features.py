@@ -57,3 +57,47 @@ def test_object_features_need_a_state_vector() -> None:
         ObjectFeatures(
             make_env("object_avoidance", track="oval", camera={"width": 16, "height": 12}), 2
         )
+
+
+def test_the_camera_view_drops_the_boxes_beside_the_car() -> None:
+    """view="camera" lists the boxes of view="track" that the camera shows: the same
+    ones ahead, none of those beside the car as it passes them."""
+    from racing.drivers.pure_pursuit import pure_pursuit
+
+    def race() -> ObjectFeatures:
+        base = make_env(
+            "object_avoidance",
+            track="oval",
+            observation="state",
+            random_start=False,
+            obstacles={"placement": "explicit", "positions": [[12.0, "inner"], [40.0, "outer"]]},
+        )
+        return base
+
+    track_env = ObjectFeatures(race(), k=2, horizon=4.0, view="track")
+    camera_env = ObjectFeatures(race(), k=2, horizon=4.0, view="camera")
+    track_env.reset(seed=0)
+    camera_env.reset(seed=0)
+    core = track_env.unwrapped.core
+    dropped = kept = 0
+    for _ in range(60):
+        st = core.world.car_state(0)
+        lane = core.track.lane_lateral("outer", 0.0)
+        deg, _ = pure_pursuit(core.track, st.x, st.y, st.yaw, speed=1.0, lateral=lane)
+        action = np.array([deg / 30.0, -0.6], dtype=np.float32)
+        a, *_ = track_env.step(action)
+        b, *_ = camera_env.step(action)
+        fa = a[CAR_FEATURE_DIM:].reshape(2, 3)
+        fb = b[CAR_FEATURE_DIM:].reshape(2, 3)
+        listed_a = {round(float(r[0]), 4) for r in fa if r[2] == 1.0}
+        listed_b = {round(float(r[0]), 4) for r in fb if r[2] == 1.0}
+        assert listed_b <= listed_a  # same boxes, same features: only fewer of them
+        dropped += len(listed_a - listed_b)
+        kept += len(listed_b)
+    assert kept > 5 and dropped > 0
+
+
+def test_an_unknown_view_is_refused() -> None:
+    base = make_env("object_avoidance", track="oval", observation="state")
+    with pytest.raises(ValueError, match="object_features_view"):
+        ObjectFeatures(base, 2, view="lidar")
