@@ -28,6 +28,7 @@ examples:
   race train --preset demo --set env.track=reinvent2018 --init-from runs/demo --out runs/warm
   race train --resume --out runs/demo            continue a stopped run
   race distill --teacher runs/stage1_object_avoidance --preset stage1_camera --out runs/student
+  race distill --teacher runs/stage3_multicar_maddpg   one camera student per car (MAPPO)
   race train --preset demo --ray --workers 2     rollouts in 2 Ray actors (local cluster)
   race eval runs/demo --episodes 5 --video demo.mp4
   race eval runs/stage2_fixed_opponent --opponent bot:1.5 --opponent bot:2.0
@@ -118,8 +119,10 @@ def _parser() -> argparse.ArgumentParser:
         help="train a camera student from a state-trained run (DAgger)",
         description="Teacher-student distillation by DAgger: the camera student drives the\n"
         "teacher's race, the teacher (a state-vector PPO run) labels every state it visits,\n"
-        "the student regresses onto all labels so far. The student is a normal run\n"
-        "directory: race eval, --video and race train --init-from work on it.",
+        "the student regresses onto all labels so far. A multi-car teacher (MADDPG, MATD3,\n"
+        "MAPPO, robust MADDPG on the state vector) gives one camera student per car, each\n"
+        "labelled by its own car's actor. The student is a normal run directory: race eval,\n"
+        "--video and race train --init-from work on it.",
         epilog=EXAMPLES,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
@@ -128,13 +131,19 @@ def _parser() -> argparse.ArgumentParser:
     d.add_argument(
         "--preset",
         help="the student's preset (default: the teacher's config seen through a 64x48 "
-        "camera, 2 frames, with a value function on the state)",
+        "camera, 2 frames, with a value function on the state; for a multi-car teacher "
+        "a MAPPO student, one actor per car unless the teacher shares one)",
     )
     d.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a value of the student's config (repeatable)")  # fmt: skip
     d.add_argument("--seed", type=int, help="seed (overrides the student preset's)")
     d.add_argument("--out", type=Path, help="student run directory (default runs/<student name>)")
-    d.add_argument("--steps", type=int, default=32_768, help="env steps in all (default 32768)")
+    d.add_argument(
+        "--steps",
+        type=int,
+        default=32_768,
+        help="env steps in all, all cars' together (default 32768)",
+    )
     d.add_argument("--iterations", type=int, default=4, help="DAgger rounds (default 4)")
     d.add_argument("--beta0", type=float, default=1.0,
                    help="teacher-action probability in round 0 (default 1: behaviour cloning)")  # fmt: skip

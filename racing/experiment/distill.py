@@ -1,7 +1,9 @@
 """``race distill``: a camera student from a state-trained run, by DAgger.
 
-The teacher is any single-car PPO run that learned from the state vector (with
-box features for stage 1). The student drives the teacher's race from its own
+The teacher is a single-car PPO run that learned from the state vector (with
+box features for stage 1), or a multi-agent run on the state vector (stage 3's
+MADDPG / MATD3 / MAPPO / robust MADDPG): then every car gets a camera student
+taught by its own car's actor (:mod:`racing.experiment.distill_multicar`). The student drives the teacher's race from its own
 camera; the teacher labels every state the student visits (it reads the
 privileged state of the same env step); the student regresses onto all labels
 gathered so far (:mod:`robust_marl.algos.distill`). The student is a normal
@@ -9,7 +11,7 @@ run directory (``config.toml`` with ``env.observation = "camera"``,
 ``checkpoints/last.pt`` and ``best.pt``, ``metrics.csv``, ``run.json``), so
 ``race eval``, ``--video`` and ``--init-from`` work on it and PPO can fine-tune it.
 
-The student is a PPO learner of the student config. With ``learner.critic_obs =
+A single-car student is a PPO learner of the student config. With ``learner.critic_obs =
 "state"`` (the camera presets) its value function reads the same state vector
 and box features as the teacher's, so it starts from the teacher's value head:
 RL fine-tuning then begins with a critic that already knows the race.
@@ -21,7 +23,7 @@ import copy
 import json
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +33,12 @@ import torch
 from racing.envs.object_features import ObjectFeatures
 from racing.envs.race_env import RaceEnv
 from racing.envs.stages import make_env
+from racing.experiment.distill_multicar import (
+    check_multicar_pair,
+    derive_student,
+    is_multi_agent,
+    multicar_setup,
+)
 from racing.experiment.envs import env_spec, make_eval_env
 from racing.experiment.episode_stats import EpisodeStats
 from racing.experiment.evaluate import eval_scalars, eval_score, run_evaluation
@@ -40,7 +48,7 @@ from racing.experiment.presets import PresetError, dump_toml, load_preset
 from racing.experiment.registry import LEARNERS
 from racing.experiment.run_dir import CsvLog, RunPaths, find_run, prepare_run_dir
 from racing.sim.quiet import quiet_native_output
-from robust_marl.algos.distill import DAggerConfig, Regressor, RoundReport, dagger
+from robust_marl.algos.distill import DAggerConfig, Regressor, RoundReport, Teacher, dagger
 from robust_marl.algos.ppo import PPO, make_vector_env
 
 #: The student's camera when the student config is derived from the teacher's.
@@ -79,6 +87,8 @@ def student_config(teacher: Mapping[str, Any], preset: str | None, overrides: li
     own config seen through a 64x48 camera with a privileged value function."""
     if preset is not None:
         config = load_preset(preset, overrides, seed)
+    elif is_multi_agent(teacher):
+        config = load_preset_dict(derive_student(teacher, DEFAULT_STUDENT_ENV), overrides, seed)
     else:
         base = copy.deepcopy(dict(teacher))
         base["env"] = {**base["env"], **DEFAULT_STUDENT_ENV}
@@ -102,11 +112,15 @@ def load_preset_dict(config: Mapping[str, Any], overrides: list[str], seed: int 
 
 
 def check_pair(teacher: Mapping[str, Any], student: Mapping[str, Any]) -> None:
-    """The teacher must be a single-car state policy and drive the student's race."""
-    if teacher["learner"]["name"] != "ppo" or LEARNERS[teacher["learner"]["name"]].multi_agent:
+    """The teacher must be a state policy and drive the student's race: a single-car
+    PPO teacher a PPO camera student, a multi-agent one a multi-agent camera student."""
+    if is_multi_agent(teacher):
+        check_multicar_pair(teacher, student)
+        return
+    if teacher["learner"]["name"] != "ppo":
         raise PresetError(
-            f"race distill: the teacher must be a single-car PPO run, got learner "
-            f"{teacher['learner']['name']!r}"
+            f"race distill: the teacher must be a single-car PPO run or a multi-agent run, "
+            f"got learner {teacher['learner']['name']!r}"
         )
     if teacher["env"]["observation"] != "state":
         raise PresetError(
@@ -115,7 +129,8 @@ def check_pair(teacher: Mapping[str, Any], student: Mapping[str, Any]) -> None:
         )
     if student["learner"]["name"] != "ppo" or student["env"]["observation"] != "camera":
         raise PresetError(
-            "race distill: the student must be a PPO run with env.observation = 'camera'"
+            f"race distill: a single-car PPO teacher needs a PPO student with env.observation "
+            f"= 'camera', got {student['learner']['name']!r} on {student['env']['observation']!r}"
         )
     for key in ("track", "action_space", "speed_range"):
         if teacher["env"][key] != student["env"][key]:
@@ -206,6 +221,70 @@ def start_from_teacher(student: PPO, teacher: PPO) -> list[str]:
     return copied
 
 
+@dataclass
+class DistillSetup:
+    """What the DAgger loop of :func:`distill_run` needs for one kind of pair.
+
+    ``env``: the vector env DAgger drives (the student's race, observation "both");
+    ``teacher``: observations -> unit actions; ``student``: the learner saved as the
+    student run; ``streams_per_step``: DAgger rows per step of the student's own
+    step count (1 for PPO, which counts every sub-env's steps; the number of cars
+    for a multi-agent learner, which counts joint steps); ``before_save``: run
+    before each checkpoint.
+    """
+
+    env: Any
+    eval_env: Any
+    teacher: Teacher
+    regressor: Regressor
+    student: Any
+    teacher_step: int
+    copied: list[str]
+    streams_per_step: int = 1
+    before_save: Callable[[], None] = field(default=lambda: None)
+
+    def close(self) -> None:
+        """Close both envs."""
+        self.env.close()
+        self.eval_env.close()
+
+
+def single_car_setup(
+    config: Mapping[str, Any],
+    t_config: Mapping[str, Any],
+    t_ckpt: Path,
+    dcfg: DAggerConfig,
+    episodes: list[dict[str, float]],
+    init_from: str | Path | None,
+) -> DistillSetup:
+    """A PPO camera student of a single-car PPO teacher."""
+    t_k = int(t_config["env"].get("object_features", 0))
+    venv = make_distill_env(config, t_k, episodes, _view(t_config))
+    eval_env = make_eval_env(config, training=True)
+    state_space = venv.single_observation_space.spaces["state"]
+    teacher = LEARNERS["ppo"].restore(t_ckpt, (state_space, venv.single_action_space))
+    assert isinstance(teacher, PPO)
+    student = build_student(config, venv)
+    copied = start_from_teacher(student, teacher)
+    if init_from is not None:
+        warm = find_run(init_from, best=Path(init_from).is_dir())[1]
+        LEARNERS["ppo"].warm_start(student, warm)
+        copied = [f"network from {warm}"]
+    net = student.net
+
+    def teach(obs: Mapping[str, Any]) -> Any:
+        with torch.no_grad():
+            raw = teacher.net.mean_action(torch.as_tensor(obs["state"], dtype=torch.float32))
+        return raw.numpy()
+
+    regressor = Regressor(
+        lambda x: net.mean_action(x),
+        [*net.pi_encoder.parameters(), *net.pi_head.parameters()],
+        dcfg,
+    )
+    return DistillSetup(venv, eval_env, teach, regressor, student, teacher.global_step, copied)
+
+
 def distill_run(
     teacher_path: str | Path,
     config: dict[str, Any],
@@ -225,44 +304,26 @@ def distill_run(
     run = RunPaths(run_dir)
     prepare_run_dir(run, resume=False, overwrite=overwrite)
     run.config.write_text(dump_toml(config))
-    t_k = int(t_config["env"].get("object_features", 0))
     episodes: list[dict[str, float]] = []
-    venv = make_distill_env(config, t_k, episodes, _view(t_config))
-    eval_env = make_eval_env(config, training=True)
+    make = multicar_setup if is_multi_agent(t_config) else single_car_setup
+    setup = make(config, t_config, t_ckpt, dcfg, episodes, init_from)
     try:
-        state_space = venv.single_observation_space.spaces["state"]
-        teacher = LEARNERS["ppo"].restore(t_ckpt, (state_space, venv.single_action_space))
-        assert isinstance(teacher, PPO)
-        student = build_student(config, venv)
-        copied = start_from_teacher(student, teacher)
-        if init_from is not None:
-            warm = find_run(init_from, best=Path(init_from).is_dir())[1]
-            LEARNERS["ppo"].warm_start(student, warm)
-            copied = [f"network from {warm}"]
+        student = setup.student
         say(
-            f"teacher {t_ckpt} (step {teacher.global_step:,}); student starts with its {', '.join(copied)}"
-        )
-        net = student.net
-
-        def teach(obs: Mapping[str, Any]) -> Any:
-            with torch.no_grad():
-                raw = teacher.net.mean_action(torch.as_tensor(obs["state"], dtype=torch.float32))
-            return raw.numpy()
-
-        regressor = Regressor(
-            lambda x: net.mean_action(x),
-            [*net.pi_encoder.parameters(), *net.pi_head.parameters()],
-            dcfg,
+            f"teacher {t_ckpt} (step {setup.teacher_step:,}); "
+            f"student starts with its {', '.join(setup.copied)}"
         )
         log = CsvLog(run.metrics)
         n_eval = int(config["train"]["eval_episodes"])
         eval_seed = int(config["eval"]["seed"])
-        state: dict[str, Any] = {"steps": 0, "best": None, "best_eval": {}, "last_eval": {},
-                                 "best_step": -1, "size": 0, "bytes": 0}  # fmt: skip
+        state: dict[str, Any] = {"steps": 0, "rows": 0, "best": None, "best_eval": {},
+                                 "last_eval": {}, "best_step": -1, "size": 0,
+                                 "bytes": 0}  # fmt: skip
         t0 = time.perf_counter()
 
         def on_round(r: RoundReport) -> None:
-            state["steps"] += r.env_steps
+            state["steps"] += r.env_steps // setup.streams_per_step
+            state["rows"] += r.env_steps
             state["size"], state["bytes"] = r.dataset_size, r.dataset_bytes
             student.global_step = state["steps"]
             new, episodes[:] = list(episodes), []
@@ -276,17 +337,18 @@ def distill_run(
                 "distill/teacher_share": r.teacher_share,
                 "distill/dataset_size": float(r.dataset_size),
                 "distill/dataset_mb": r.dataset_bytes / 2**20,
-                "train/steps_per_s": r.env_steps / max(r.seconds, 1e-9),
+                "train/steps_per_s": r.env_steps / setup.streams_per_step / max(r.seconds, 1e-9),
             }
             if new:
                 for key in ("return", "completion_pct", "lap_complete", "crashes", "offtrack"):
                     row[f"train/{key}"] = float(np.mean([e[key] for e in new]))
-            result = run_evaluation(student, eval_env, n_eval, eval_seed, "camera")
+            result = run_evaluation(student, setup.eval_env, n_eval, eval_seed, "camera")
             scalars = eval_scalars(result)
             row.update({f"eval/{k}": v for k, v in scalars.items()})
             log.write(row)
             score = eval_score(result)
             state["last_eval"] = scalars
+            setup.before_save()
             if state["best"] is None or score > state["best"]:
                 state["best"], state["best_eval"], state["best_step"] = (
                     score,
@@ -303,7 +365,8 @@ def distill_run(
                 f"crashes {scalars['crashes']:.0f}"
             )
 
-        dagger(venv, "camera", teach, regressor, dcfg, on_round, int(config["env"]["frame_stack"]))
+        stack = int(config["env"]["frame_stack"])
+        dagger(setup.env, "camera", setup.teacher, setup.regressor, dcfg, on_round, stack)
         seconds = time.perf_counter() - t0
         plot_curve(log.rows, run.curve, f"{config['name']} (distilled from {t_config['name']})")
         record = {
@@ -311,6 +374,7 @@ def distill_run(
             "kind": "distill",
             "global_step": state["steps"],
             "total_steps": state["steps"],
+            "car_steps": state["rows"],
             "seconds": round(seconds, 2),
             "seconds_this_session": round(seconds, 2),
             "last_eval": state["last_eval"],
@@ -329,5 +393,4 @@ def distill_run(
         return DistillSummary(run.root, state["steps"], seconds, state["size"], state["bytes"],
                               state["last_eval"], state["best_eval"])  # fmt: skip
     finally:
-        venv.close()
-        eval_env.close()
+        setup.close()

@@ -43,16 +43,25 @@ class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
 class ParallelEpisodeStats:
     """The same for a PettingZoo ParallelEnv; everything else is the wrapped env's.
 
-    An episode ends, for the MADDPG learner, when any agent is done; every
-    agent's metrics are recorded then.
+    ``until="any"``: an episode ends, for the MADDPG learner, when any agent is
+    done; every agent's metrics are recorded then. ``until="all"``: the race goes
+    on until every agent is done (MAPPO, DAgger), and each agent is recorded
+    when its own episode ends.
     """
 
     def __init__(
-        self, env: MultiCarRaceEnv, sink: list[dict[str, float]], guard: Guard | None = None
+        self,
+        env: MultiCarRaceEnv,
+        sink: list[dict[str, float]],
+        guard: Guard | None = None,
+        until: str = "any",
     ) -> None:
+        if until not in ("any", "all"):
+            raise ValueError(f"until must be 'any' or 'all', got {until!r}")
         self.env = env
         self.sink = sink
         self.guard = guard
+        self.until = until
         self._ret: dict[str, float] = {}
 
     def __getattr__(self, name: str) -> Any:
@@ -64,14 +73,14 @@ class ParallelEpisodeStats:
         return self.env.reset(seed=seed, options=options)
 
     def step(self, actions: dict[str, Any]) -> Any:
-        """Step the env; when any agent's episode ends, append every reporting agent's record."""
+        """Step the env; append the records of the agents whose episode ended (see above)."""
         with self.guard() if self.guard is not None else nullcontext():
             obs, rewards, terms, truncs, infos = self.env.step(actions)
         for a, r in rewards.items():
             self._ret[a] = self._ret.get(a, 0.0) + float(r)
-        if any(terms.values()) or any(truncs.values()):
-            for a in infos:
-                self.sink.append(episode_record(infos[a], self._ret.get(a, 0.0)))
+        done = [a for a in infos if terms.get(a) or truncs.get(a)]
+        for a in done if self.until == "all" else (list(infos) if done else []):
+            self.sink.append(episode_record(infos[a], self._ret.get(a, 0.0)))
         return obs, rewards, terms, truncs, infos
 
 

@@ -20,6 +20,13 @@ in ``SAME_STEP`` auto-reset mode whose observation is a ``Dict`` holding the
 student's image key, with a teacher given as a function from a batch of
 observations to actions in [-1, 1]. Actions are in the unit box of
 :class:`~robust_marl.common.nets.ActionScaler` throughout.
+
+A row of the batch is a *stream* (a sub-env, or one agent of a multi-agent env:
+:mod:`robust_marl.algos.distill_parallel`); the dataset records each label's
+stream, so a student with one network per agent fits each network to its own
+agent's rows (``Regressor(..., by_stream=True)``). An env may mark streams that
+are momentarily out (an agent whose car has finished while the others race) with
+``info["active"]``: their rows are neither labelled nor counted.
 """
 
 from __future__ import annotations
@@ -95,6 +102,7 @@ class FrameDataset:
         self._frames = np.zeros((1024, self.h, self.w, self.c), dtype=np.uint8)
         self._index = np.zeros((1024, self.k), dtype=np.int64)
         self._targets = np.zeros((1024, self.action_dim), dtype=np.float32)
+        self._streams = np.zeros(1024, dtype=np.int32)
         self.num_frames = 0
         self.size = 0
         self._last: dict[int, NDArray[np.int64]] = {}
@@ -109,6 +117,7 @@ class FrameDataset:
             self._frames[: self.num_frames].nbytes
             + self._index[: self.size].nbytes
             + self._targets[: self.size].nbytes
+            + self._streams[: self.size].nbytes
         )
 
     def _grow(self, name: str, need: int) -> None:
@@ -127,8 +136,14 @@ class FrameDataset:
     def _split(self, obs: NDArray[np.uint8]) -> list[NDArray[np.uint8]]:
         return [obs[:, :, j * self.c : (j + 1) * self.c] for j in range(self.k)]
 
-    def add(self, obs: NDArray[np.uint8], targets: NDArray[np.floating[Any]]) -> None:
-        """Append one observation per stream (row ``b`` is stream ``b``) and its label."""
+    def add(
+        self,
+        obs: NDArray[np.uint8],
+        targets: NDArray[np.floating[Any]],
+        streams: Sequence[int] | NDArray[np.integer[Any]] | None = None,
+    ) -> None:
+        """Append one observation per stream and its label; row ``b`` is stream
+        ``streams[b]`` (default: stream ``b``)."""
         obs = np.asarray(obs)
         if obs.dtype != np.uint8 or obs.shape[1:] != (self.h, self.w, self.c * self.k):
             raise ConfigError(
@@ -136,9 +151,13 @@ class FrameDataset:
                 f"got {obs.dtype} {obs.shape}"
             )
         targets = np.asarray(targets, dtype=np.float32).reshape(len(obs), self.action_dim)
-        self._grow("_index", self.size + len(obs))
-        self._grow("_targets", self.size + len(obs))
-        for b, o in enumerate(obs):
+        ids = np.arange(len(obs)) if streams is None else np.asarray(streams, dtype=np.int64)
+        if ids.shape != (len(obs),):
+            raise ConfigError(f"FrameDataset: {len(obs)} observations but streams {ids.shape}")
+        for name in ("_index", "_targets", "_streams"):
+            self._grow(name, self.size + len(obs))
+        for row, (o, b_id) in enumerate(zip(obs, ids, strict=True)):
+            b = int(b_id)
             frames = self._split(o)
             prev = self._last.get(b)
             if prev is not None and all(
@@ -153,7 +172,8 @@ class FrameDataset:
                     idx[j] = idx[j - 1] if same else self._store_frame(f)
             self._last[b] = idx
             self._index[self.size] = idx
-            self._targets[self.size] = targets[b]
+            self._targets[self.size] = targets[row]
+            self._streams[self.size] = b
             self.size += 1
 
     def observations(self, rows: NDArray[np.int64]) -> NDArray[np.uint8]:
@@ -167,6 +187,10 @@ class FrameDataset:
         """The teacher's action labels of ``rows``, ``(B, action_dim)``."""
         return self._targets[rows]
 
+    def streams(self, rows: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The stream (sub-env or agent) each of ``rows`` came from, ``(B,)``."""
+        return self._streams[rows].astype(np.int64)
+
 
 def regression_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Mean squared error between the student's mean action and the teacher's (unit box)."""
@@ -174,19 +198,32 @@ def regression_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
 
 
 class Regressor:
-    """Fits a student's mean action (``policy(obs) -> (B, A)``) to a FrameDataset."""
+    """Fits a student's mean action to a FrameDataset.
+
+    ``policy(obs) -> (B, A)``; with ``by_stream`` it is ``policy(obs, streams)``, the
+    stream of each row as a ``(B,)`` int64 tensor, so a student with one network per
+    agent routes each row to its own agent's network.
+    """
 
     def __init__(
         self,
-        policy: Callable[[torch.Tensor], torch.Tensor],
+        policy: Callable[..., torch.Tensor],
         params: Sequence[nn.Parameter],
         cfg: DAggerConfig,
+        by_stream: bool = False,
     ) -> None:
         self.policy = policy
         self.params = list(params)
         self.cfg = cfg
+        self.by_stream = by_stream
         self.opt = torch.optim.Adam(self.params, lr=cfg.lr)
         self.rng = np.random.default_rng(cfg.seed + 1)
+
+    def _forward(self, obs: torch.Tensor, streams: NDArray[np.int64] | None) -> torch.Tensor:
+        if not self.by_stream:
+            return self.policy(obs)
+        ids = np.arange(len(obs)) if streams is None else np.asarray(streams, dtype=np.int64)
+        return self.policy(obs, torch.as_tensor(ids))
 
     def fit(self, data: FrameDataset, updates: int) -> float:
         """``updates`` Adam steps on minibatches drawn from all of ``data``; mean loss."""
@@ -195,7 +232,7 @@ class Regressor:
             rows = self.rng.integers(0, len(data), size=min(self.cfg.batch_size, len(data)))
             obs = torch.as_tensor(data.observations(rows))
             target = torch.as_tensor(data.targets(rows))
-            loss = regression_loss(self.policy(obs), target)
+            loss = regression_loss(self._forward(obs, data.streams(rows)), target)
             self.opt.zero_grad(set_to_none=True)
             loss.backward()
             if self.cfg.max_grad_norm > 0:
@@ -204,15 +241,23 @@ class Regressor:
             losses.append(loss.item())
         return float(np.mean(losses)) if losses else float("nan")
 
-    def predict(self, obs: NDArray[np.uint8]) -> NDArray[np.float32]:
-        """The student's mean actions, clipped to the unit box (batched)."""
+    def predict(
+        self, obs: NDArray[np.uint8], streams: NDArray[np.int64] | None = None
+    ) -> NDArray[np.float32]:
+        """The student's mean actions, clipped to the unit box (batched); ``streams``:
+        each row's stream (default: row ``b`` is stream ``b``)."""
         with torch.no_grad():
-            out = self.policy(torch.as_tensor(np.asarray(obs, dtype=np.uint8)))
+            out = self._forward(torch.as_tensor(np.asarray(obs, dtype=np.uint8)), streams)
         return np.clip(out.numpy(), -1.0, 1.0).astype(np.float32)
 
-    def mean_error(self, obs: NDArray[np.uint8], target: NDArray[np.floating[Any]]) -> float:
+    def mean_error(
+        self,
+        obs: NDArray[np.uint8],
+        target: NDArray[np.floating[Any]],
+        streams: NDArray[np.int64] | None = None,
+    ) -> float:
         """Mean absolute error to ``target`` per action dimension (held-out checks)."""
-        return float(np.mean(np.abs(self.predict(obs) - np.asarray(target))))
+        return float(np.mean(np.abs(self.predict(obs, streams) - np.asarray(target))))
 
 
 @dataclass
@@ -221,7 +266,8 @@ class RoundReport:
 
     iteration: int
     beta: float
-    env_steps: int
+    env_steps: int  # vector-env steps times the number of streams
+    samples: int  # labelled observations added (the active streams' rows)
     dataset_size: int
     dataset_bytes: int
     loss: float
@@ -246,6 +292,7 @@ def dagger(
     teacher's action with probability ``beta`` (else the student's). After a round
     the student is fitted to everything gathered so far. ``frame_stack``: frames
     stacked in the student's image (its channels are ``frame_stack`` frames).
+    Rows that ``info["active"]`` marks out are not labelled, stored or counted.
     """
     space = env.single_observation_space
     if not hasattr(space, "spaces") or student_key not in space.spaces:
@@ -258,39 +305,52 @@ def dagger(
         raise ConfigError(f"dagger: {channels} image channels are not {frame_stack} frames")
     data = FrameDataset((h, w, channels // frame_stack), frame_stack, scaler.dim)
     rng = np.random.default_rng(cfg.seed)
-    obs, _ = env.reset(seed=int(rng.integers(2**31 - 1)))
+    everyone = np.arange(num)
+    obs, info = env.reset(seed=int(rng.integers(2**31 - 1)))
+    active = _active(info, num)
     steps = max(1, cfg.steps_per_iteration // num)
     for it in range(cfg.iterations):
         t0 = time.perf_counter()
         beta = cfg.beta(it)
-        taught = 0
+        taught = samples = 0
         gaps = []
         for _ in range(steps):
             labels = np.clip(np.asarray(teacher(obs), dtype=np.float32), -1.0, 1.0)
-            own = regressor.predict(obs[student_key])
-            data.add(obs[student_key], labels)
-            gaps.append(float(np.mean(np.abs(own - labels))))
+            own = regressor.predict(obs[student_key], everyone)
+            live = np.flatnonzero(active)
+            data.add(obs[student_key][live], labels[live], live)
+            gaps.append(float(np.mean(np.abs(own[live] - labels[live]))) if len(live) else 0.0)
             use_teacher = rng.random(num) < beta
-            taught += int(use_teacher.sum())
+            taught += int(use_teacher[live].sum())
+            samples += len(live)
             act = np.where(use_teacher[:, None], labels, own)
-            obs, _, _, _, _ = env.step(scaler.to_env(act))
-        updates = max(1, round(cfg.updates_per_sample * steps * num / cfg.batch_size))
-        loss = regressor.fit(data, updates)
+            obs, _, _, _, info = env.step(scaler.to_env(act))
+            active = _active(info, num)
+        updates = max(1, round(cfg.updates_per_sample * samples / cfg.batch_size))
+        loss = regressor.fit(data, updates) if len(data) else float("nan")
         if on_round is not None:
             on_round(
                 RoundReport(
                     iteration=it,
                     beta=beta,
                     env_steps=steps * num,
+                    samples=samples,
                     dataset_size=len(data),
                     dataset_bytes=data.nbytes,
                     loss=loss,
-                    teacher_share=taught / (steps * num),
+                    teacher_share=taught / max(samples, 1),
                     disagreement=float(np.mean(gaps)),
                     seconds=time.perf_counter() - t0,
                 )
             )
     return data
+
+
+def _active(info: Mapping[str, Any], num: int) -> NDArray[np.bool_]:
+    """Which streams are in play (``info["active"]``; all of them when absent)."""
+    if isinstance(info, Mapping) and "active" in info:
+        return np.asarray(info["active"], dtype=bool).reshape(num)
+    return np.ones(num, dtype=bool)
 
 
 __all__ = [
