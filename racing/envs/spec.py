@@ -61,6 +61,8 @@ class RaceSpec:
     ``image_randomization``: camera perturbations for sim-to-real (an
     :class:`~racing.sensing.randomization.ImageRandomization` or a dict of its
     fields; None: clean frames), drawn from the env's seeded generator.
+    ``grid_spacing``: metres between grid slots. ``start_slots``: the grid slot of
+    each car, learners then bots (0 = front; stage 2 puts the learner behind its bots).
     """
 
     track: str | Path | Track = "reinvent2018"
@@ -81,6 +83,8 @@ class RaceSpec:
     opponent_features: int = 0
     lidar: LidarConfig | dict[str, Any] | None = None
     image_randomization: ImageRandomization | dict[str, Any] | None = None
+    grid_spacing: float = 0.6
+    start_slots: Sequence[int] | None = None
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> Self:
@@ -149,33 +153,26 @@ class RaceSpec:
         return self.track if isinstance(self.track, Track) else get_track(self.track)
 
     def core_extras(self) -> dict[str, Any]:
-        """CoreConfig fields only a multi-car spec sets."""
-        return {}
+        """CoreConfig fields of the grid."""
+        slots = None if self.start_slots is None else tuple(int(k) for k in self.start_slots)
+        return {"grid_spacing": self.grid_spacing, "start_slots": slots}
 
 
 @dataclass(frozen=True)
 class MultiCarSpec(RaceSpec):
-    """A stage-3 race: :class:`RaceSpec`'s options plus the learner cars and their grid.
+    """A stage-3 race: :class:`RaceSpec`'s options plus the number of learner cars.
 
-    ``num_cars``: learner cars (agents). ``grid_spacing``: metres between grid
-    slots. ``start_slots``: the grid slot of each car, learners then bots (0 =
-    front). Cars start on the grid by default (``random_start=False``).
+    ``num_cars``: learner cars (agents). Cars start on the grid by default
+    (``random_start=False``).
     """
 
     random_start: bool = False
     num_cars: int = 2
-    grid_spacing: float = 0.6
-    start_slots: Sequence[int] | None = None
 
     @property
     def num_learners(self) -> int:
         """Cars the caller drives (the rest are bots)."""
         return self.num_cars
-
-    def core_extras(self) -> dict[str, Any]:
-        """CoreConfig fields of the grid."""
-        slots = None if self.start_slots is None else tuple(int(k) for k in self.start_slots)
-        return {"grid_spacing": self.grid_spacing, "start_slots": slots}
 
 
 @dataclass

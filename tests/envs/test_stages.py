@@ -438,6 +438,16 @@ def test_start_slots_put_a_learner_behind_the_bots() -> None:
     assert (core_b.world.car_state(1).x, core_b.world.car_state(1).y) == (slot[0].x, slot[0].y)
     with pytest.raises(ValueError, match="permutation"):
         MultiCarRaceEnv("oval", num_cars=1, observation="state", bots=bots, start_slots=[0, 0, 1])
+    # The Gymnasium stage-2 env (a single learner, e.g. PPO) takes the same grid.
+    gym_env = make_env(
+        "fixed_opponent", track="oval", observation="state", bots=bots, grid_spacing=1.0,
+        start_slots=[2, 0, 1],
+    )  # fmt: skip
+    _, info = gym_env.reset(seed=0)
+    assert info["position"] == 3
+    st = gym_env.unwrapped.core.world.car_state(0)
+    assert (st.x, st.y) == (slot[2].x, slot[2].y)
+    gym_env.close()
     ahead.close()
     behind.close()
 
