@@ -142,6 +142,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
         self.action_map = race.action_map
         self.action_space = self.action_map.space
         self.core: RaceCore | None = race.core
+        self._overtakes = 0  # this episode's (the overtake term is per step)
         self._stack = FrameStacker(opts.frame_stack)
         self._lidar = (
             LidarSensor(race.core, opts.lidar_config()) if opts.observation in LIDAR_KINDS else None
@@ -174,6 +175,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
     def _info(self) -> dict[str, Any]:
         core = self._require_core()
         info = core.metrics(0)
+        info["overtakes"] = self._overtakes  # this episode's, as MultiCarRaceEnv counts them
         info["params"] = core.params[0]
         info["reward_terms"] = core.terms[0]
         return info
@@ -195,6 +197,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
             else np.asarray(options["pose"], dtype=np.float64)
         )
         core.reset(self.np_random, poses)
+        self._overtakes = 0
         return self._observe(fresh=True), self._info()
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
@@ -208,6 +211,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
         command = self.action_map(action)
         core.step({0: command})
         core.retire_fallen_bots()
+        self._overtakes += int(core.terms[0]["overtake"])
         terminated = core.terminated(0)
         truncated = (not terminated) and core.truncated()
         return (

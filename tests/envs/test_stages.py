@@ -475,3 +475,28 @@ def test_a_faster_bot_follows_a_slower_one_instead_of_ramming_it(keep: float) ->
     if keep > 0:  # the faster bot ended up at the slower one's speed
         assert core.world.car_state(2).speed == pytest.approx(0.8, abs=0.15)
     env.close()
+
+
+def test_the_gym_stage2_env_counts_the_overtakes_of_an_episode() -> None:
+    """One learner passes a slow bot in the other lane: info["overtakes"] counts it once
+    (the overtake term is per step) and the race position goes from 2 to 1."""
+    from racing.drivers.pure_pursuit import pure_pursuit
+
+    env = make_env(
+        "fixed_opponent", track="oval", observation="state", grid_spacing=1.0,
+        bots=[{"speed": 0.5, "lane": "inner", "lane_changes": False}], start_slots=[1, 0],
+    )  # fmt: skip
+    _, info = env.reset(seed=0)
+    assert info["position"] == 2 and info["overtakes"] == 0
+    core = env.unwrapped.core
+    for _ in range(120):
+        st = core.world.car_state(0)
+        d = float(core.track.project(np.array([st.x, st.y])).projection_distance)
+        lane = float(core.track.lane_lateral("outer", d + 0.5))
+        deg, _ = pure_pursuit(core.track, st.x, st.y, st.yaw, speed=1.5, lateral=lane)
+        *_, term, _trunc, info = env.step(np.array([deg / 30.0, 0.0], dtype=np.float32))
+        assert not term, info["episode_status"]
+        if info["position"] == 1:
+            break
+    assert info["position"] == 1 and info["overtakes"] == 1
+    env.close()
