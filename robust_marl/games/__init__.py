@@ -15,8 +15,9 @@ Modules, bottom up (each imports only those above it):
   grid games and a racing grid;
 * ``robust_zero_sum``: robust max-min in zero-sum matrix and Markov games;
 * ``stage_games``: stage games of a Markov game and sticky selection;
-* ``value_iteration``, ``nash_q``: Nash / robust value iteration and
-  Nash-Q / robust Nash-Q learning.
+* ``value_iteration``, ``nash_q``, ``phased_nash_q``: Nash / robust value
+  iteration, Nash-Q / robust Nash-Q learning along trajectories, and phased
+  (synchronous) Nash-Q from a generative model.
 
 Every solver reports a gap computed from the definitions, apart from it.
 """
@@ -39,6 +40,7 @@ from robust_marl.games.nash import (
 )
 from robust_marl.games.nash_q import nash_q, robust_nash_q
 from robust_marl.games.payoff_sets import BallSet, BoxSet, HullSet
+from robust_marl.games.phased_nash_q import phased_nash_q, phased_robust_nash_q
 from robust_marl.games.robust_correlated import (
     RobustCorrelatedResult,
     robust_ce_gap,
@@ -64,7 +66,9 @@ from robust_marl.games.robust_zero_sum import (
 )
 from robust_marl.games.value_iteration import (
     GameSolution,
+    markov_perfect_gap,
     nash_value_iteration,
+    policy_values,
     robust_value_iteration,
     stage_gap,
 )
@@ -89,10 +93,14 @@ __all__ = [
     "grid_game_1",
     "grid_game_2",
     "grid_state_index",
+    "markov_perfect_gap",
     "nash_gap",
     "nash_q",
     "nash_value_iteration",
     "nature_choice",
+    "phased_nash_q",
+    "phased_robust_nash_q",
+    "policy_values",
     "pure_robust_equilibria",
     "racing_grid_game",
     "robust_best_response",

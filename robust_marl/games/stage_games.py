@@ -23,6 +23,23 @@ picked by ``selection`` (``"welfare"`` or ``"first"``, see
 :func:`~robust_marl.games.nash.select_equilibrium`). The first backup of a
 state has no previous profile and uses ``selection``. Value iteration and
 Nash-Q share this class, so both apply the same rule.
+
+**Pure candidates within a tolerance** (``pure_tol``, for learners). The
+stage games a learner sees are estimates: where the exact game has tied
+actions (two moves that lead to states of equal value, common on the racing
+grid), an exact equilibrium is only an approximate one of the estimate, and
+which tied profile survives is decided by sampling noise; the choice then
+changes which equilibrium of the whole game the learner reaches. With
+``pure_tol`` set, every pure profile whose (robust) Nash gap is at most
+``pure_tol`` times the stage game's payoff scale counts as an equilibrium:
+a pure previous profile is kept while it stays within it, and a fresh solve
+selects among such pure profiles (in row-major order of joint actions, the
+order of the exact enumeration) before falling back to the mixed solver.
+Exact value iteration leaves it unset (exact pure enumeration), so a learner
+whose estimation error is below ``pure_tol`` and below half the smallest
+non-zero pure gap of the exact stage games makes the same choices as value
+iteration. Mixed profiles are kept only within ``sticky_tol``: they move
+with the estimates and are re-solved.
 """
 
 from __future__ import annotations
@@ -33,11 +50,12 @@ import numpy as np
 
 from robust_marl.games.markov_game import MarkovGame
 from robust_marl.games.matrix_game import FloatArray, MatrixGame, Profile, values_and_gap
-from robust_marl.games.nash import solve_nash
+from robust_marl.games.nash import Equilibrium, select_equilibrium, solve_nash
 from robust_marl.games.payoff_sets import joint_distribution, shift_set
 from robust_marl.games.robust_game import (
     RobustMatrixGame,
     nature_choice,
+    robust_best_response,
     robust_nash_gap,
     robust_values,
 )
@@ -97,6 +115,10 @@ class StageGames:
         tie_tol: tolerance for welfare ties.
         sticky_tol: a previous profile is kept while its (robust) Nash gap is at
             most ``sticky_tol * max(1, largest absolute stage payoff)``.
+        refresh_tol: a previous profile is also dropped once the stage game has
+            moved by more than ``refresh_tol`` (relative) since it was selected.
+        pure_tol: ``None`` (exact) or the relative gap within which pure
+            profiles count as equilibria (see the module docstring).
     """
 
     def __init__(
@@ -107,11 +129,14 @@ class StageGames:
         tie_tol: float,
         sticky_tol: float,
         refresh_tol: float = float("inf"),
+        pure_tol: float | None = None,
     ) -> None:
         if selection not in ("welfare", "first"):
             raise ValueError(f"selection must be 'welfare' or 'first', got {selection!r}")
         if not sticky_tol >= 0.0:
             raise ValueError(f"sticky_tol must be non-negative, got {sticky_tol}")
+        if pure_tol is not None and not pure_tol >= 0.0:
+            raise ValueError(f"pure_tol must be non-negative, got {pure_tol}")
         if robust:
             if game.reward_sets is None:
                 raise ValueError(
@@ -127,6 +152,7 @@ class StageGames:
         self.tie_tol = tie_tol
         self.sticky_tol = sticky_tol
         self.refresh_tol = refresh_tol
+        self.pure_tol = pure_tol
         self._profile: list[Profile | None] = [None] * game.n_states
         self._selected_at = np.full((game.n_agents, *game.rewards[0].shape), np.nan)
         self.rewards = np.stack(game.rewards)  # (N, S, *A)
@@ -183,17 +209,54 @@ class StageGames:
         if prev is not None:
             scale = self.scale(s, cont)
             moved = float(np.max(np.abs(cont - self._selected_at[:, s])))
-            if moved <= self.refresh_tol * scale and self.gap(s, cont, prev) <= (
-                self.sticky_tol * scale
-            ):
+            tol = self.sticky_tol
+            if self.pure_tol is not None and all(float(p.max()) == 1.0 for p in prev):
+                tol = max(tol, self.pure_tol)
+            if moved <= self.refresh_tol * scale and self.gap(s, cont, prev) <= tol * scale:
                 return self.evaluate(s, cont, prev, need_nature)
         sol = self.solve(s, cont, need_nature)
         self._profile[s] = sol.profile
         self._selected_at[:, s] = cont
         return sol
 
+    def _near_pure(self, s: int, cont: FloatArray) -> list[Equilibrium]:
+        """Pure profiles with a (robust) Nash gap within ``pure_tol * scale``, row-major order.
+
+        Gaps from the definitions: a pure profile's worst case is nature's worst
+        entry; a player's best response to the others' pure actions is the
+        (robust) best-response value, computed once per opponent action.
+        """
+        assert self.pure_tol is not None
+        tol = self.pure_tol * self.scale(s, cont)
+        shape = self.game.n_actions
+        if self.robust:
+            rg = self.robust_game(s, cont)
+            eyes = [np.eye(k) for k in shape]
+            worst = np.zeros((2, *shape))
+            for a, b in np.ndindex(*shape):
+                joint = np.outer(eyes[0][a], eyes[1][b])
+                worst[:, a, b] = [u.worst_value(joint) for u in rg.sets]
+            br0 = np.array([robust_best_response(rg, 0, (eyes[0][0], e))[1] for e in eyes[1]])
+            br1 = np.array([robust_best_response(rg, 1, (e, eyes[1][0]))[1] for e in eyes[0]])
+            gap = np.maximum(br0[None, :] - worst[0], br1[:, None] - worst[1])
+            vals = worst
+        else:
+            vals = self.rewards[:, s] + cont
+            gap = np.max([p.max(axis=i, keepdims=True) - p for i, p in enumerate(vals)], axis=0)
+        out = []
+        for idx in zip(*np.nonzero(gap <= tol), strict=True):
+            prof = tuple(np.eye(k)[int(a)] for k, a in zip(shape, idx, strict=True))
+            out.append(Equilibrium(prof, vals[(slice(None), *idx)].copy(), float(gap[idx])))
+        return out
+
     def solve(self, s: int, cont: FloatArray, need_nature: bool = True) -> StageSolution:
         """Solve the stage game at ``s`` afresh and pick a profile by ``selection``."""
+        if self.pure_tol is not None:
+            near = self._near_pure(s, cont)
+            if near:
+                idx = select_equilibrium(near, self.selection, self.tie_tol)
+                sol = self.evaluate(s, cont, near[idx].strategies, need_nature)
+                return StageSolution(sol.profile, sol.values, sol.nature, False)
         if not self.robust:
             payoff = self.rewards[:, s] + cont
             if self.selection == "welfare":

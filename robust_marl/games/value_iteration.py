@@ -38,6 +38,7 @@ get an error instead of an unconverged result.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,7 +48,14 @@ from robust_marl.games.matrix_game import FloatArray, Profile
 from robust_marl.games.payoff_sets import joint_distribution
 from robust_marl.games.stage_games import StageGames
 
-__all__ = ["GameSolution", "nash_value_iteration", "robust_value_iteration", "stage_gap"]
+__all__ = [
+    "GameSolution",
+    "markov_perfect_gap",
+    "nash_value_iteration",
+    "policy_values",
+    "robust_value_iteration",
+    "stage_gap",
+]
 
 
 @dataclass(frozen=True)
@@ -109,6 +117,45 @@ def _evaluate(game: MarkovGame, policy: list[Profile], rewards: FloatArray) -> F
     lhs = np.eye(n) - game.gamma * p_pi
     r_pi = np.stack([np.sum(rw * joint, axis=axes) for rw in rewards])
     return np.linalg.solve(lhs, r_pi.T).T
+
+
+def policy_values(game: MarkovGame, policy: Sequence[Profile], robust: bool) -> FloatArray:
+    """Exact ``(N, S)`` values of a stationary joint policy; ``robust``: each agent's worst case.
+
+    With reward-only uncertainty sets chosen per state (rectangular), nature's
+    worst case for agent i at state s does not depend on the future, so the
+    robust value solves the linear system with reward
+    ``min_{R in reward_sets[s][i]} E_policy[R]``.
+    """
+    if len(policy) != game.n_states:
+        raise ValueError(f"policy has {len(policy)} states, game has {game.n_states}")
+    if not robust:
+        return _evaluate(game, list(policy), np.stack(game.rewards))
+    sets = game.reward_sets
+    if sets is None:
+        raise ValueError("robust policy values need a MarkovGame with reward_sets")
+    n = game.n_states
+    joint = np.stack([joint_distribution(p) for p in policy])  # (S, *A)
+    p_pi = np.einsum("sat,sa->st", game.transitions.reshape(n, -1, n), joint.reshape(n, -1))
+    r_pi = np.array(
+        [[sets[s][i].worst_value(joint[s]) for s in range(n)] for i in range(game.n_agents)]
+    )
+    return np.linalg.solve(np.eye(n) - game.gamma * p_pi, r_pi.T).T
+
+
+def markov_perfect_gap(game: MarkovGame, policy: Sequence[Profile], robust: bool) -> float:
+    """Largest stage (robust) Nash gap of ``policy`` against its own exact values.
+
+    Zero (up to rounding) exactly when the stationary policy is a (robust)
+    Markov perfect equilibrium: no agent gains at any state by deviating
+    once, given everyone's exact (worst-case) continuation under the policy.
+    Computed from the model alone, independently of any solver's result.
+    """
+    values = policy_values(game, policy, robust)
+    stages = StageGames(game, robust, "first", 0.0, 0.0)
+    cont = game.gamma * game.expected_next(values)
+    live = (int(s) for s in np.flatnonzero(~game.terminal))
+    return max(stages.gap(s, cont[:, s], policy[s]) for s in live)
 
 
 def _value_iteration(
