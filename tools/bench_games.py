@@ -14,7 +14,10 @@
 3. ``robust_nash_q_racing``: robust Nash-Q on the same game: wall time,
    samples per second, the largest value difference to robust value
    iteration, the states whose selected profiles differ from it, and the
-   change of Q between the last two checkpoints.
+   change of Q between the last two checkpoints. Its reference is value
+   iteration with the default selection settings, one of the game's several
+   equilibria; ``tools/nash_q_racing.py`` compares the phased learner with
+   value iteration under one shared selection rule.
 4. ``robust_n_player``: 3-player robust games with 2-3 actions (hull sets):
    time and gap; ``robust_correlated``: the robust CE LP on the same games.
 
