@@ -61,7 +61,8 @@ PRESETS = {
     "demo": TINY_PPO,
     "stage1_object_avoidance": TINY_PPO,
     "stage1_camera": TINY_PPO,
-    "stage2_fixed_opponent": TINY_MADDPG,
+    "stage2_fixed_opponent": TINY_PPO,
+    "stage2_camera": TINY_PPO,
     "stage3_multicar_maddpg": TINY_MADDPG,
     "stage3_multicar_robust": TINY_MADDPG,
     "stage3_camera": TINY_MADDPG,
@@ -209,7 +210,7 @@ def test_eval_of_a_checkpoint_file_and_a_race_with_other_opponents(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "s2"
-    overrides = [o for o in TINY_MADDPG if not o.startswith("train.eval")] + ["train.eval_every=0"]
+    overrides = [o for o in TINY_PPO if not o.startswith("train.eval")] + ["train.eval_every=0"]
     assert (
         main(
             [

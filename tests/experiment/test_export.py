@@ -75,7 +75,7 @@ def test_exported_ppo_actor_matches_torch_on_camera_and_state(tmp_path: Path) ->
 
 def test_exported_maddpg_actor_matches_torch(tmp_path: Path) -> None:
     run = tmp_path / "maddpg"
-    argv = ["train", "--preset", "stage2_fixed_opponent", "--out", str(run), "--no-progress"]
+    argv = ["train", "--preset", "stage3_multicar_maddpg", "--out", str(run), "--no-progress"]
     assert main([*argv, *sets(TINY_MADDPG)]) == 0
     out = tmp_path / "actor.onnx"
     assert main(["export", str(run), "--onnx", str(out)]) == 0
@@ -89,8 +89,8 @@ def test_exported_maddpg_actor_matches_torch(tmp_path: Path) -> None:
         want = learner.act(obs)
         got = session.run(None, {session.get_inputs()[0].name: obs["car_0"][None]})[0][0]
         np.testing.assert_allclose(got, want["car_0"], atol=1e-5)
-        obs, *_ = env.step(want)
-        if not env.agents:
+        obs, *_ = env.step({a: want[a] for a in env.agents})
+        if "car_0" not in env.agents:  # car_0's race is over (a crash ends it)
             obs, _ = env.reset()
     env.close()
     assert main(["export", str(run), "--onnx", str(out), "--agent", "car_9"]) == 2
