@@ -1,17 +1,24 @@
-"""Stage 1 from the camera, from nothing: state teacher, DAgger camera student, evaluations.
+"""Stage 1 from the camera, from nothing: state teacher, DAgger student, RL fine-tuning, evaluations.
 
 Runs, one after another, the commands a user would type, times each (wall clock
 and the CPU time of the child processes: the machine may be shared, and CPU time
 does not grow with the load) and records the load average around each; prints
 one JSON object (also written to ``OUT/pipeline.json``)::
 
-    race train --preset stage1_object_avoidance --out OUT/teacher
+    race train --preset stage1_camera_teacher --out OUT/teacher
     race distill --teacher OUT/teacher --preset stage1_camera --out OUT/student \\
         --steps 32768 --iterations 4 --updates-per-sample 16 --batch-size 128
-    race eval OUT/student --best --episodes 20 --random-start
-    tools/eval_renderer_transfer.py OUT/student --best --episodes 20 --random-start
+    race train --preset OUT/student/config.toml --init-from OUT/student/checkpoints/best.pt \\
+        --out OUT/student_rl --set learner.lr=1e-4 --set train.total_steps=61440
+    race eval OUT/student_rl --episodes 20 --random-start
+    tools/eval_renderer_transfer.py OUT/student_rl --episodes 20 --random-start
 
-``--skip-teacher RUN`` reuses a trained teacher (its time is then not counted).
+The teacher's box features list only the boxes in the camera's view
+(``env.object_features_view = "camera"``), so that its student can copy it; the
+fine-tuning is PPO with the privileged value function the student starts from.
+The last checkpoint is evaluated (the best one is chosen on 5-episode
+evaluations, too few to rank policies near 100%). ``--skip-teacher RUN`` reuses a
+trained teacher (its time is then not counted); ``--finetune-steps 0`` skips RL.
 
     .venv/bin/python tools/stage1_camera_pipeline.py --out runs/stage1_camera_pipeline
 """
@@ -55,8 +62,11 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("runs/stage1_camera_pipeline"))
     parser.add_argument("--skip-teacher", metavar="RUN", help="reuse this teacher run")
+    parser.add_argument("--teacher-preset", default="stage1_camera_teacher")
     parser.add_argument("--distill-steps", type=int, default=32_768)
     parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--finetune-steps", type=int, default=61_440, help="0: no RL fine-tuning")
+    parser.add_argument("--finetune-lr", type=float, default=1e-4)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument(
         "--set",
@@ -64,89 +74,57 @@ def main() -> None:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="passed to the teacher's and the student's config (e.g. a smoke test's budget)",
+        help="passed to every training command's config (e.g. a smoke test's budget)",
     )
     args = parser.parse_args()
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     race = [sys.executable, "-m", "racing.experiment.cli"]
     sets = [x for o in args.overrides for x in ("--set", o)]
+    quiet = ["--no-progress", "--overwrite", "--threads", "1"]
     steps: dict[str, Any] = {}
     teacher = Path(args.skip_teacher) if args.skip_teacher else out / "teacher"
     if not args.skip_teacher:
         steps["teacher"] = run(
-            [
-                *race,
-                "train",
-                "--preset",
-                "stage1_object_avoidance",
-                "--out",
-                str(teacher),
-                "--no-progress",
-                "--overwrite",
-                *sets,
-            ]
-        )
+            [*race, "train", "--preset", args.teacher_preset, "--out", str(teacher), *quiet,
+             *sets], out / "teacher.log",
+        )  # fmt: skip
     student = out / "student"
     steps["distill"] = run(
-        [
-            *race,
-            "distill",
-            "--teacher",
-            str(teacher),
-            "--preset",
-            "stage1_camera",
-            "--out",
-            str(student),
-            "--overwrite",
-            "--steps",
-            str(args.distill_steps),
-            "--iterations",
-            str(args.iterations),
-            "--updates-per-sample",
-            "16",
-            "--batch-size",
-            "128",
-            *sets,
-        ]
-    )
-    eval_json = out / "student_eval.json"
+        [*race, "distill", "--teacher", str(teacher), "--preset", "stage1_camera",
+         "--out", str(student), "--overwrite", "--threads", "1",
+         "--steps", str(args.distill_steps), "--iterations", str(args.iterations),
+         "--updates-per-sample", "16", "--batch-size", "128", *sets], out / "distill.log",
+    )  # fmt: skip
+    final = student
+    if args.finetune_steps > 0:
+        final = out / "student_rl"
+        steps["finetune"] = run(
+            [*race, "train", "--preset", str(student / "config.toml"),
+             "--init-from", str(student / "checkpoints" / "best.pt"), "--out", str(final),
+             *quiet, "--set", f"learner.lr={args.finetune_lr}",
+             "--set", f"train.total_steps={args.finetune_steps}", *sets], out / "finetune.log",
+        )  # fmt: skip
+    pick = [] if args.finetune_steps > 0 else ["--best"]
+    eval_json = out / "final_eval.json"
     steps["eval"] = run(
-        [
-            *race,
-            "eval",
-            str(student),
-            "--best",
-            "--episodes",
-            str(args.episodes),
-            "--random-start",
-            "--json",
-            str(eval_json),
-        ]
-    )
+        [*race, "eval", str(final), *pick, "--episodes", str(args.episodes), "--random-start",
+         "--json", str(eval_json)], out / "eval.log",
+    )  # fmt: skip
     transfer = out / "renderer_transfer.json"
     steps["renderer_transfer"] = run(
-        [
-            sys.executable,
-            "tools/eval_renderer_transfer.py",
-            str(student),
-            "--best",
-            "--episodes",
-            str(args.episodes),
-            "--random-start",
-        ],
+        [sys.executable, "tools/eval_renderer_transfer.py", str(final), *pick,
+         "--episodes", str(args.episodes), "--random-start"],
         stdout=transfer,
-    )
+    )  # fmt: skip
     summary = json.loads(eval_json.read_text())["summary"]["car_0"]
+    trained = ("teacher", "distill", "finetune")
     result = {
         "steps": steps,
-        "train_wall_s": round(
-            sum(s["wall_s"] for k, s in steps.items() if k in ("teacher", "distill")), 1
-        ),
-        "train_cpu_s": round(
-            sum(s["cpu_s"] for k, s in steps.items() if k in ("teacher", "distill")), 1
-        ),
-        "student_eval": summary,
+        "train_wall_s": round(sum(s["wall_s"] for k, s in steps.items() if k in trained), 1),
+        "train_cpu_s": round(sum(s["cpu_s"] for k, s in steps.items() if k in trained), 1),
+        "final_policy": str(final),
+        "final_eval": summary,
         "renderer_transfer": json.loads(transfer.read_text()),
     }
     text = json.dumps(result, indent=2)
