@@ -23,6 +23,10 @@ with a hull of two arenas' reward tables. Sections of the output:
    exact values of the learned policy and its Markov-perfect gap.
 5. ``phased_tie_below_noise``: the same learner with ``tie_tol=1e-3``
    (welfare ties smaller than the estimation error).
+6. ``sensitivity`` (largest samples per phase, 3 seeds): the learner's
+   ``pure_tol`` from exact (``None``) to 8e-3; and ``tie_tol`` 0.05 and 0.1,
+   where value iteration with policy evaluation and with plain sweeps reach
+   different equilibria, against the plain-sweep one.
 
     python tools/nash_q_racing.py [--seeds 5] [--phases 20] > docs/results/nash_q_racing.json
 """
@@ -176,6 +180,46 @@ def _phased(game, ref, sizes: list[int], seeds: int, phases: int, tie: float) ->
     return rows
 
 
+def _sensitivity(game, ref, size: int, phases: int) -> dict[str, object]:
+    from robust_marl.games import phased_robust_nash_q, robust_value_iteration
+
+    def final(reference, **kw) -> list[float]:
+        return [
+            round(
+                float(
+                    phased_robust_nash_q(
+                        game, phases, size, np.random.default_rng(seed), reference=reference, **kw
+                    ).curve["error"][-1]
+                ),
+                4,
+            )
+            for seed in range(3)
+        ]
+
+    pure = {
+        str(tol): final(ref.values, tie_tol=SHARED_TIE, pure_tol=tol)
+        for tol in (None, 1e-4, 1e-3, 2e-3, 5e-3, 8e-3)
+    }
+    ties = {}
+    for tie in (0.05, 0.1):
+        with_pe = robust_value_iteration(game, tie_tol=tie, refresh_tol=np.inf)
+        plain = robust_value_iteration(
+            game, tie_tol=tie, refresh_tol=np.inf, policy_evaluation=False
+        )
+        ties[str(tie)] = {
+            "vi_policy_evaluation_vs_plain_sweeps": float(
+                np.max(np.abs(with_pe.values - plain.values))
+            ),
+            "learner_vs_plain_sweep_vi_per_seed": final(plain.values, tie_tol=tie),
+        }
+    return {
+        "samples_per_pair_per_phase": size,
+        "max_value_difference_per_seed_by_pure_tol": pure,
+        "by_tie_tol": ties,
+        "load_average_1min": os.getloadavg()[0],
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=5)
@@ -203,6 +247,7 @@ def main() -> None:
         "trajectory_nash_q": _trajectory(game, ref, default_ref, args.trajectory_samples),
         "phased": _phased(game, ref, sizes, args.seeds, args.phases, SHARED_TIE),
         "phased_tie_below_noise": _phased(game, ref, sizes[-1:], args.seeds, args.phases, 1e-3),
+        "sensitivity": _sensitivity(game, ref, sizes[-1], args.phases),
     }
     print(json.dumps(out, indent=2))
 
