@@ -77,7 +77,10 @@ def test_a_matd3_camera_student_and_refused_pairs(
         for k, v in mods[f"actor/{car}"].items():
             assert v.equal(mods[f"target_actor/{car}"][k])
     assert main(["eval", str(student), "--episodes", "1"]) == 0
-    capsys.readouterr()
+    # DAgger continues from a student's actors (a fresh dataset).
+    again = ["--out", str(tmp_path / "again"), "--init-from", str(student), "--beta0", "0"]
+    assert main([*args, *again, *tiny]) == 0
+    assert f"network from {student / 'checkpoints' / 'best.pt'}" in capsys.readouterr().out
     bad = tmp_path / "bad"
     refused = {
         "env.num_cars=3": "race distill: env.num_cars differs between teacher (2) and student (3)",
