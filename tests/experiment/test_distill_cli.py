@@ -18,7 +18,7 @@ OVAL = ["env.track=oval", "env.max_steps=80"]
 @pytest.fixture(scope="module")
 def teacher(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("runs") / "teacher"
-    args = ["train", "--preset", "stage1_object_avoidance", "--out", str(out), "--no-progress"]
+    args = ["train", "--preset", "stage1_camera_teacher", "--out", str(out), "--no-progress"]
     assert main([*args, *sets([*TINY_PPO, *OVAL])]) == 0
     return out
 
