@@ -65,6 +65,7 @@ def main() -> None:
     parser.add_argument("--teacher-preset", default="stage1_camera_teacher")
     parser.add_argument("--distill-steps", type=int, default=32_768)
     parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--updates-per-sample", type=float, default=16.0)
     parser.add_argument("--finetune-steps", type=int, default=61_440, help="0: no RL fine-tuning")
     parser.add_argument("--finetune-lr", type=float, default=1e-4)
     parser.add_argument("--episodes", type=int, default=20)
@@ -94,7 +95,7 @@ def main() -> None:
         [*race, "distill", "--teacher", str(teacher), "--preset", "stage1_camera",
          "--out", str(student), "--overwrite", "--threads", "1",
          "--steps", str(args.distill_steps), "--iterations", str(args.iterations),
-         "--updates-per-sample", "16", "--batch-size", "128", *sets], out / "distill.log",
+         "--updates-per-sample", str(args.updates_per_sample), "--batch-size", "128", *sets], out / "distill.log",
     )  # fmt: skip
     final = student
     if args.finetune_steps > 0:
