@@ -16,7 +16,7 @@ What carries over, field by field:
     camera give ``observation = "camera_lidar"`` with that ``env.lidar.kind``.
     ``neural_network``: DEEP_CONVOLUTIONAL_NETWORK_SHALLOW is the 3-layer CNN
     (32 8x8/4, 64 4x4/2, 64 3x3/1, then 512 features); DEEP_CONVOLUTIONAL_NETWORK
-    and _DEEP get 5 convolution layers (this project has no residual network).
+    and _DEEP are DeepRacer's 4-layer stacks (see :data:`NETWORKS`).
     ``training_algorithm``: clipped_ppo becomes PPO; SAC is refused (not here).
 
 ``hyperparameters.json``
@@ -47,6 +47,13 @@ from robust_marl.errors import ConfigError
 
 SENSORS_CAMERA = {"FRONT_FACING_CAMERA", "STEREO_CAMERAS", "LEFT_CAMERA"}
 SENSORS_LIDAR = {"LIDAR", "SECTOR_LIDAR", "DISCRETIZED_SECTOR_LIDAR"}
+#: DeepRacer's front-camera input embedders (its simulation application's
+#: ``get_front_camera_embedders``): convolutions as (channels, kernel, stride), then its
+#: dense layers. ``out_dim`` is this project's one dense layer after the convolutions:
+#: SHALLOW has none in DeepRacer (its middleware follows directly), so it gets 512, the
+#: width of DeepRacer's default middleware; DEEP's dense layer is 64 wide (tanh in
+#: DeepRacer, ReLU here); DEEP_DEEP's two 512-wide layers and its batch norm become one
+#: 512-wide layer without batch norm.
 NETWORKS = {
     "DEEP_CONVOLUTIONAL_NETWORK_SHALLOW": {
         "channels": [32, 64, 64],
@@ -55,13 +62,18 @@ NETWORKS = {
         "out_dim": 512,
     },
     "DEEP_CONVOLUTIONAL_NETWORK": {
-        "channels": [32, 32, 64, 64, 128],
-        "kernels": [5, 3, 3, 3, 3],
-        "strides": [2, 1, 2, 1, 2],
+        "channels": [32, 32, 64, 64],
+        "kernels": [5, 3, 3, 3],
+        "strides": [2, 1, 2, 1],
+        "out_dim": 64,
+    },
+    "DEEP_CONVOLUTIONAL_NETWORK_DEEP": {
+        "channels": [32, 32, 64, 64],
+        "kernels": [8, 4, 4, 3],
+        "strides": [4, 2, 2, 1],
         "out_dim": 512,
     },
 }
-NETWORKS["DEEP_CONVOLUTIONAL_NETWORK_DEEP"] = NETWORKS["DEEP_CONVOLUTIONAL_NETWORK"]
 CONTROL_HZ = 15.0
 NUM_ENVS = 4
 

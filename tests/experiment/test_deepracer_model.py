@@ -8,10 +8,12 @@ import shutil
 import tomllib
 from pathlib import Path
 
+import numpy as np
 import pytest
+import torch
 
 from racing.experiment.cli import main
-from racing.experiment.deepracer_model import DeepRacerModelError, preset_from_model
+from racing.experiment.deepracer_model import NETWORKS, DeepRacerModelError, preset_from_model
 from racing.experiment.presets import load_preset
 from racing.sim.track import get_track
 from tests.experiment.test_cli import TINY_PPO, sets
@@ -49,7 +51,8 @@ def test_continuous_stereo_lidar_model_with_its_reward(tmp_path: Path) -> None:
     assert env["observation"] == "camera_lidar" and env["lidar"] == {"kind": "SECTOR_LIDAR"}
     assert env["camera"] == {"stereo": True} and env["frame_stack"] == 2 and env["track"] == "oval"
     assert Path(env["reward"]) == (CONTINUOUS / "reward_function.py").resolve()
-    assert learner["value_loss"] == "mse" and len(learner["cnn"]["channels"]) == 5
+    assert learner["value_loss"] == "mse" and learner["cnn"]["channels"] == [32, 32, 64, 64]
+    assert learner["cnn"]["kernels"] == [5, 3, 3, 3] and learner["cnn"]["out_dim"] == 64
     # The index order of a discrete list is DeepRacer's "index", not the file order.
     shutil.copytree(DISCRETE, tmp_path / "m")
     meta = json.loads((DISCRETE / "model_metadata.json").read_text())
@@ -112,3 +115,23 @@ def test_missing_and_broken_files(tmp_path: Path, capsys: pytest.CaptureFixture[
     (tmp_path / "m" / "hyperparameters.json").write_text("{ not json")
     with pytest.raises(DeepRacerModelError, match=r"hyperparameters\.json: not valid JSON"):
         preset_from_model(tmp_path / "m")
+
+
+@pytest.mark.parametrize("network", sorted(NETWORKS))
+def test_every_deepracer_network_encodes_deepracers_camera_frame(network: str) -> None:
+    """Each of DeepRacer's three networks builds on its 160x120 grayscale frame and gives
+    its dense width; on 64x48 frames the deep one is refused in one line (too deep)."""
+    from gymnasium import spaces
+
+    from robust_marl.common.nets import CNNSpec, build_encoder
+    from robust_marl.errors import ConfigError
+
+    spec = CNNSpec.coerce(NETWORKS[network])
+    for h, w in ((120, 160), (48, 64)):
+        space = spaces.Box(0, 255, (h, w, 1), dtype=np.uint8)
+        if network.endswith("_DEEP") and h == 48:
+            with pytest.raises(ConfigError, match="too deep"):
+                build_encoder(space, spec)
+            continue
+        out = build_encoder(space, spec)(torch.zeros(2, h, w, 1, dtype=torch.uint8))
+        assert out.shape == (2, NETWORKS[network]["out_dim"])
