@@ -176,7 +176,9 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
             frame = self._perturb(i, core.camera_image(i), fresh, self.np_random)
             out["camera"] = self._stack.reset(i, frame) if fresh else self._stack.push(i, frame)
         if self.observation_kind in ("state", "both"):
-            out["state"] = state_observation(core, i, self.spec_options.opponent_features)
+            out["state"] = state_observation(
+                core, i, self.spec_options.opponent_features, self.spec_options.state_view
+            )
         if self._lidar is not None:
             if fresh and i == 0:
                 self._lidar.reset(core)

@@ -21,6 +21,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from racing.race.core import RaceCore
+from racing.sensing.features import CAMERA_VIEW_MASK
 
 AHEAD = 4.0  # metres ahead along the track that a car is reported
 BEHIND = 1.5  # metres behind: a car alongside or just behind can still be hit
@@ -54,9 +55,19 @@ def opponent_features(core: RaceCore, ego: int, k: int) -> NDArray[np.float32]:
     return out.reshape(-1)
 
 
-def state_observation(core: RaceCore, index: int, k: int) -> NDArray[np.float32]:
-    """The car's state observation: its own features, then ``k`` opponent slots."""
+def state_observation(
+    core: RaceCore, index: int, k: int, view: str = "full"
+) -> NDArray[np.float32]:
+    """The car's state observation: its own features, then ``k`` opponent slots.
+
+    ``view = "camera"`` zeroes the car's features that no camera frame shows
+    (:data:`~racing.sensing.features.CAMERA_VISIBLE_FEATURES`): a teacher that reads
+    only those must act on what its camera student can see. Zeroed, not dropped, so
+    the vector's shape (and any critic reading it) is the same for both views.
+    """
     own = core.features(index)
+    if view == "camera":
+        own = own * CAMERA_VIEW_MASK
     if k <= 0:
         return own
     return np.concatenate([own, opponent_features(core, index, k)])

@@ -163,7 +163,9 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
             frame = self._perturb(0, core.camera_image(0), fresh, self.np_random)
             obs["camera"] = self._stack.reset(0, frame) if fresh else self._stack.push(0, frame)
         if self.observation_kind in ("state", "both"):
-            obs["state"] = state_observation(core, 0, self.spec_options.opponent_features)
+            obs["state"] = state_observation(
+                core, 0, self.spec_options.opponent_features, self.spec_options.state_view
+            )
         if self._lidar is not None:
             if fresh:
                 self._lidar.reset(core)

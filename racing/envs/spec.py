@@ -14,10 +14,11 @@ fields (a test ties the two together).
 from __future__ import annotations
 
 import dataclasses
+import typing
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Self
+from typing import Any, Literal, Self
 
 from racing.drivers.bots import make_bot
 from racing.envs.actions import ActionMap
@@ -32,6 +33,10 @@ from racing.sensing.randomization import ImageRandomization
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import Track, get_track
 from racing.sim.world import WorldConfig
+
+#: Which of the car's own features the state observation shows (see ``RaceSpec``).
+StateView = Literal["full", "camera"]
+STATE_VIEWS: tuple[str, ...] = typing.get_args(StateView)
 
 
 @dataclass(frozen=True)
@@ -63,6 +68,10 @@ class RaceSpec:
     fields; None: clean frames), drawn from the env's seeded generator.
     ``grid_spacing``: metres between grid slots. ``start_slots``: the grid slot of
     each car, learners then bots (0 = front; stage 2 puts the learner behind its bots).
+    ``state_view``: "full" state vector, or "camera": the features that place the car
+    on the map or read its steering are zeroed, leaving what two camera frames show
+    (:data:`~racing.sensing.features.CAMERA_VISIBLE_FEATURES`; for teachers of camera
+    students).
     """
 
     track: str | Path | Track = "reinvent2018"
@@ -85,6 +94,7 @@ class RaceSpec:
     image_randomization: ImageRandomization | dict[str, Any] | None = None
     grid_spacing: float = 0.6
     start_slots: Sequence[int] | None = None
+    state_view: StateView = "full"
 
     @classmethod
     def from_options(cls, options: dict[str, Any]) -> Self:
@@ -193,6 +203,8 @@ def build_race(spec: RaceSpec, rewards: Sequence[RewardSpec]) -> BuiltRace:
     """
     if spec.opponent_features < 0:
         raise RacingError(f"opponent_features must be >= 0, got {spec.opponent_features}")
+    if spec.state_view not in STATE_VIEWS:
+        raise RacingError(f"state_view must be one of {STATE_VIEWS}, got {spec.state_view!r}")
     if spec.num_learners < 1:
         raise RacingError(f"num_cars must be >= 1, got {spec.num_learners}")
     if len(rewards) != spec.num_learners:

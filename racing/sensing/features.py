@@ -36,6 +36,24 @@ CAR_FEATURE_NAMES: tuple[str, ...] = (
     *(f"ahead_{d:g}m_{axis}" for d in LOOKAHEAD_DISTANCES for axis in ("fwd", "left")),
 )
 CAR_FEATURE_DIM = len(CAR_FEATURE_NAMES)
+#: The features an on-car camera can show (two stacked frames): the road relative to
+#: the car and the car's own motion through it. The others place the car on the map
+#: (position, yaw, world-frame velocity, progress round the lap) or read its steering
+#: servo, which no frame shows.
+CAMERA_VISIBLE_FEATURES: tuple[str, ...] = (
+    "speed",
+    "yaw_rate",
+    "lateral",
+    "heading_error_cos",
+    "heading_error_sin",
+    "half_width_left",
+    "half_width_right",
+    *(n for n in CAR_FEATURE_NAMES if n.startswith("ahead_")),
+)
+#: 1.0 where a feature is camera-visible, else 0.0 (``state_view = "camera"`` multiplies by it).
+CAMERA_VIEW_MASK = np.array(
+    [1.0 if n in CAMERA_VISIBLE_FEATURES else 0.0 for n in CAR_FEATURE_NAMES], dtype=np.float32
+)
 FEATURE_BOUND = 50.0  # features are clipped to +-this (they are about unit-scaled on the track)
 
 
