@@ -7,7 +7,7 @@ import pytest
 
 from racing import make_env
 from racing.errors import RacingError
-from racing.sensing.features import CAMERA_VISIBLE_FEATURES, CAMERA_VIEW_MASK, CAR_FEATURE_NAMES
+from racing.sensing.features import CAMERA_VIEW_MASK, CAMERA_VISIBLE_FEATURES, CAR_FEATURE_NAMES
 
 HIDDEN = {"x", "y", "cos_yaw", "sin_yaw", "vx", "vy", "steering", "progress_cos", "progress_sin"}
 
