@@ -138,6 +138,13 @@ def check_pair(teacher: Mapping[str, Any], student: Mapping[str, Any]) -> None:
                 f"race distill: env.{key} differs between teacher ({teacher['env'][key]!r}) "
                 f"and student ({student['env'][key]!r})"
             )
+    t_state, s_state = (str(c["env"].get("state_view", "full")) for c in (teacher, student))
+    if t_state != s_state:
+        # The teacher reads the student env's state vector: it must be the one it learned on.
+        raise PresetError(
+            f"race distill: env.state_view differs between teacher ({t_state!r}) and student "
+            f"({s_state!r}): the teacher must read the state it learned from"
+        )
     if teacher["stage"] != student["stage"]:
         raise PresetError(
             f"race distill: stage differs: teacher {teacher['stage']!r}, "

@@ -89,3 +89,16 @@ def test_a_camera_teacher_is_refused_in_one_line(
     )
     assert main(["distill", "--teacher", str(camera_run), "--out", str(student)]) == 2
     assert "must have learned from the state vector" in capsys.readouterr().err
+
+
+def test_a_teacher_of_another_state_view_is_refused_in_one_line(
+    teacher: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # The teacher learned on the full state vector; a student env of the camera view
+    # would feed it zeroed features it never saw.
+    args = ["distill", "--teacher", str(teacher), "--preset", "stage1_camera", "--steps", "64"]
+    more = sets([*OVAL, "env.state_view=camera"])
+    assert main([*args, "--out", str(tmp_path / "s"), *more]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("race: error: race distill: env.state_view differs") and "\n" not in err
+    assert not (tmp_path / "s").exists()
