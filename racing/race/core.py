@@ -57,6 +57,7 @@ class CarTracker:
     active: bool = True
     grid_offset: float = 0.0  # start position relative to car 0's, metres along the track
     command: Command = (0.0, 0.1)
+    previous_steering: float = 0.0  # the step before's commanded steering, degrees
     events: dict[str, bool] = field(default_factory=dict)
 
 
@@ -226,6 +227,7 @@ class RaceCore:
             if not tr.active:
                 continue
             cmd = self.bots[i](self.view, i) if i in self.bots else commands.get(i, tr.command)
+            tr.previous_steering = tr.command[0]
             tr.command = self.world.set_action(i, *cmd)
         self.world.step()
         self.step_count += 1
@@ -435,6 +437,8 @@ class RaceCore:
                 overtakes=overtakes[i],
                 nearest_object_distance=nearest,
                 function_value=fval,
+                steering_change_deg=abs(tr.command[0] - tr.previous_steering),
+                max_steering_deg=car.max_steering_deg,
             )
             tr.events = {
                 "lap_complete": tr.lap_completed,

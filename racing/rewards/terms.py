@@ -39,6 +39,8 @@ RewardFunction = Callable[[dict[str, Any]], float]
 #   proximity  closeness to the nearest object, 1 - d / 1 m, clipped to [0, 1]
 #   step       1 every step (a negative weight is a time penalty)
 #   function   the value of a DeepRacer reward_function(params), when one is configured
+#   steer_change  |commanded steering - the step before's| / the full steering range, in
+#              [0, 1] (a negative weight asks for smooth steering rather than a zig-zag)
 TERM_NAMES: tuple[str, ...] = (
     "progress",
     "speed",
@@ -51,6 +53,7 @@ TERM_NAMES: tuple[str, ...] = (
     "proximity",
     "step",
     "function",
+    "steer_change",
 )
 
 DEFAULT_WEIGHTS: dict[str, float] = {
@@ -358,6 +361,8 @@ def compute_terms(
     overtakes: int,
     nearest_object_distance: float | None,
     function_value: float,
+    steering_change_deg: float = 0.0,
+    max_steering_deg: float = 30.0,
 ) -> dict[str, float]:
     """The named reward terms of one car for one step (see TERM_NAMES)."""
     half = max(params["track_width"] / 2, 1e-6)
@@ -375,5 +380,6 @@ def compute_terms(
         "lap": 1.0 if lap_completed else 0.0,
         "proximity": proximity,
         "step": 1.0,
+        "steer_change": min(1.0, float(steering_change_deg) / (2.0 * max_steering_deg)),
         "function": float(function_value),
     }

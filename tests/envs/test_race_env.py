@@ -267,3 +267,20 @@ def test_real_track_file_loads_into_env() -> None:
     # A camera on the road sees dark road, bright border paint and the (brighter) ground.
     assert obs.min() < 90 and obs.max() > 150
     env.close()
+
+
+def test_steer_change_measures_the_zig_zag_and_weights_into_the_reward() -> None:
+    # Actions are (steering, speed) in [-1, 1]; -1..1 steering spans -30..30 degrees.
+    weights = {"progress": 1.0, "steer_change": -2.0}
+    env = RaceEnv(track="oval", observation="state", reward=weights, steering_range=(-30, 30))
+    env.reset(seed=0)
+    changes, rewards = [], []
+    for steer in (0.0, 0.0, 1.0, -1.0, -1.0, 0.5):  # from a standing 0 degrees
+        _, r, *_, info = env.step(np.array([steer, 0.0], dtype=np.float32))
+        changes.append(info["reward_terms"]["steer_change"])
+        rewards.append((r, info["reward_terms"]))
+    # |30 - 0| / 60, |-30 - 30| / 60 = 1 (the full swing), then none, then 45 / 60.
+    np.testing.assert_allclose(changes, [0.0, 0.0, 0.5, 1.0, 0.0, 0.75], atol=1e-9)
+    for r, terms in rewards:  # the reward is exactly the weighting of the terms
+        assert r == pytest.approx(terms["progress"] - 2.0 * terms["steer_change"], abs=1e-12)
+    env.close()
