@@ -1,0 +1,94 @@
+"""Where a camera student's imitation error lives: per action, and the teacher's own jitter.
+
+The student drives its race (deterministic, the student env of ``race distill``:
+camera for the student, state + box features for the teacher); at every step the
+teacher labels the state. Prints one JSON object of means over steps and sub-envs,
+in the unit action box ([-1, 1]; steering first, then speed):
+
+* ``student_error``: mean |student - teacher|;
+* ``teacher_jitter`` / ``student_jitter``: mean |a_t - a_{t-1}| of each policy's
+  actions, the zig-zag: a teacher that swings its steering by a large part of the
+  range every step sets its student a target whose phase two frames barely show;
+* ``smoothed_error``: |EMA(student) - EMA(teacher)| (EMA weight 0.4), the error
+  left at low frequency;
+* ``teacher_saturated``: share of the teacher's actions at the box's edge.
+
+    python tools/imitation_gap.py TEACHER_RUN STUDENT_RUN [--steps 600] [--best]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+import numpy as np
+import torch
+from numpy.typing import NDArray
+
+from racing.experiment.distill import build_student, make_distill_env, teacher_checkpoint
+from racing.experiment.presets import load_preset
+from racing.experiment.registry import LEARNERS
+from racing.experiment.run_dir import find_run
+from robust_marl.common.nets import ActionScaler
+
+
+def ema(x: NDArray[Any], weight: float = 0.4) -> NDArray[Any]:
+    """Exponential moving average along axis 0."""
+    out = np.zeros_like(x)
+    acc = x[0]
+    for i in range(len(x)):
+        acc = weight * x[i] + (1 - weight) * acc
+        out[i] = acc
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("teacher")
+    p.add_argument("student")
+    p.add_argument("--steps", type=int, default=600, help="vector-env steps (4 sub-envs each)")
+    p.add_argument("--best", action="store_true", help="the student's best checkpoint, not last")
+    p.add_argument("--seed", type=int, default=123)
+    args = p.parse_args()
+    torch.set_num_threads(1)
+    t_cfg_path, t_ckpt = teacher_checkpoint(args.teacher)
+    t_cfg = load_preset(t_cfg_path)
+    s_cfg_path, s_ckpt = find_run(args.student, best=args.best)
+    s_cfg = load_preset(s_cfg_path)
+    k = int(t_cfg["env"].get("object_features", 0))
+    view = str(t_cfg["env"].get("object_features_view", "track"))
+    venv = make_distill_env(s_cfg, k, [], view)
+    space = venv.single_observation_space.spaces["state"]
+    teacher = LEARNERS["ppo"].restore(t_ckpt, (space, venv.single_action_space))
+    student = build_student(s_cfg, venv)
+    LEARNERS["ppo"].warm_start(student, s_ckpt)
+    scaler = ActionScaler(venv.single_action_space)
+    obs, _ = venv.reset(seed=args.seed)
+    t_rows, s_rows = [], []
+    for _ in range(args.steps):
+        with torch.no_grad():
+            t = teacher.net.mean_action(torch.as_tensor(obs["state"], dtype=torch.float32))
+            s = student.net.mean_action(torch.as_tensor(obs["camera"]))
+        t_rows.append(np.clip(t.numpy(), -1, 1))
+        s_rows.append(np.clip(s.numpy(), -1, 1))
+        obs, *_ = venv.step(scaler.to_env(s_rows[-1]))
+    venv.close()
+    T, S = np.array(t_rows), np.array(s_rows)  # (steps, envs, action dims)
+
+    def per_dim(x: NDArray[Any]) -> list[float]:
+        return [round(float(v), 4) for v in x.mean((0, 1))]
+
+    print(json.dumps({
+        "teacher": str(t_ckpt), "student": str(s_ckpt), "steps": int(T.shape[0] * T.shape[1]),
+        "actions": ["steering", "speed"],
+        "student_error": per_dim(np.abs(S - T)),
+        "teacher_jitter": per_dim(np.abs(np.diff(T, axis=0))),
+        "student_jitter": per_dim(np.abs(np.diff(S, axis=0))),
+        "smoothed_error": per_dim(np.abs(ema(S) - ema(T))),
+        "teacher_saturated": per_dim((np.abs(T) > 0.999).astype(float)),
+    }))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
