@@ -8,7 +8,7 @@ one JSON object (also written to ``OUT/pipeline.json``)::
     race train --preset stage1_camera_teacher --out OUT/teacher
     race distill --teacher OUT/teacher --preset stage1_camera --out OUT/student \\
         --steps 32768 --iterations 4 --updates-per-sample 16 --batch-size 128
-    race train --preset OUT/student/config.toml --init-from OUT/student/checkpoints/best.pt \\
+    race train --preset OUT/student/config.toml --init-from OUT/student/checkpoints/last.pt \\
         --out OUT/student_rl --set learner.lr=1e-4 --set train.total_steps=61440
     race eval OUT/student_rl --episodes 20 --random-start
     tools/eval_renderer_transfer.py OUT/student_rl --episodes 20 --random-start
@@ -16,8 +16,10 @@ one JSON object (also written to ``OUT/pipeline.json``)::
 The teacher's box features list only the boxes in the camera's view
 (``env.object_features_view = "camera"``), so that its student can copy it; the
 fine-tuning is PPO with the privileged value function the student starts from.
-The last checkpoint is evaluated (the best one is chosen on 5-episode
-evaluations, too few to rank policies near 100%). ``--skip-teacher RUN`` reuses a
+RL starts from the student's last DAgger round and the last checkpoint is
+evaluated: the best ones are chosen on 3-5-episode evaluations, too few to rank
+policies near 100% (session 5's first pipeline run fine-tuned a "best" round-0
+student that lapped 6 of 20). ``--skip-teacher RUN`` reuses a
 trained teacher (its time is then not counted); ``--finetune-steps 0`` skips RL.
 
     .venv/bin/python tools/stage1_camera_pipeline.py --out runs/stage1_camera_pipeline
@@ -102,11 +104,11 @@ def main() -> None:
         final = out / "student_rl"
         steps["finetune"] = run(
             [*race, "train", "--preset", str(student / "config.toml"),
-             "--init-from", str(student / "checkpoints" / "best.pt"), "--out", str(final),
+             "--init-from", str(student / "checkpoints" / "last.pt"), "--out", str(final),
              *quiet, "--set", f"learner.lr={args.finetune_lr}",
              "--set", f"train.total_steps={args.finetune_steps}", *sets], out / "finetune.log",
         )  # fmt: skip
-    pick = [] if args.finetune_steps > 0 else ["--best"]
+    pick: list[str] = []  # the last checkpoints: 3-episode evaluations cannot rank them
     eval_json = out / "final_eval.json"
     steps["eval"] = run(
         [*race, "eval", str(final), *pick, "--episodes", str(args.episodes), "--random-start",

@@ -356,7 +356,9 @@ def distill_run(
             score = eval_score(result)
             state["last_eval"] = scalars
             setup.before_save()
-            if state["best"] is None or score > state["best"]:
+            # A tie goes to the later round: its student has fitted more of the states
+            # its own driving leads to (a short evaluation often ties at 100%).
+            if state["best"] is None or score >= state["best"]:
                 state["best"], state["best_eval"], state["best_step"] = (
                     score,
                     scalars,
