@@ -94,10 +94,10 @@ def test_a_camera_teacher_is_refused_in_one_line(
 def test_a_teacher_of_another_state_view_is_refused_in_one_line(
     teacher: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    # The teacher learned on the full state vector; a student env of the camera view
-    # would feed it zeroed features it never saw.
+    # The teacher learned on the camera's view of the state (its preset's); a student
+    # env of the full view would feed it features it never saw.
     args = ["distill", "--teacher", str(teacher), "--preset", "stage1_camera", "--steps", "64"]
-    more = sets([*OVAL, "env.state_view=camera"])
+    more = sets([*OVAL, "env.state_view=full"])
     assert main([*args, "--out", str(tmp_path / "s"), *more]) == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("race: error: race distill: env.state_view differs") and "\n" not in err
