@@ -1,4 +1,4 @@
-"""Stage 1 from the camera, from nothing: state teacher, DAgger student, RL fine-tuning, evaluations.
+"""Stage 1 from the camera, from nothing: state teacher, DAgger student, evaluations.
 
 Runs, one after another, the commands a user would type, times each (wall clock
 and the CPU time of the child processes: the machine may be shared, and CPU time
@@ -7,20 +7,24 @@ one JSON object (also written to ``OUT/pipeline.json``)::
 
     race train --preset stage1_camera_teacher --out OUT/teacher
     race distill --teacher OUT/teacher --preset stage1_camera --out OUT/student \\
-        --steps 32768 --iterations 4 --updates-per-sample 16 --batch-size 128
-    race train --preset OUT/student/config.toml --init-from OUT/student/checkpoints/last.pt \\
-        --out OUT/student_rl --set learner.lr=1e-4 --set train.total_steps=61440
-    race eval OUT/student_rl --episodes 20 --random-start
-    tools/eval_renderer_transfer.py OUT/student_rl --episodes 20 --random-start
+        --steps 65536 --iterations 8 --updates-per-sample 16 --batch-size 128
+    race eval OUT/student --episodes 20 --random-start
+    tools/eval_renderer_transfer.py OUT/student --episodes 20 --random-start
 
-The teacher's box features list only the boxes in the camera's view
-(``env.object_features_view = "camera"``), so that its student can copy it; the
-fine-tuning is PPO with the privileged value function the student starts from.
+The teacher reads what the camera shows (``env.object_features_view`` and
+``env.state_view`` = "camera") and its reward charges for a zig-zag, so that its
+student can copy it (``presets/stage1_camera_teacher.toml``). With
+``--finetune-steps N`` PPO then fine-tunes the student (privileged value function,
+``--finetune-lr``) before the evaluations::
+
+    race train --preset OUT/student/config.toml --init-from OUT/student/checkpoints/last.pt \\
+        --out OUT/student_rl --set learner.lr=1e-4 --set train.total_steps=N
+
 RL starts from the student's last DAgger round and the last checkpoint is
 evaluated: the best ones are chosen on 3-5-episode evaluations, too few to rank
 policies near 100% (session 5's first pipeline run fine-tuned a "best" round-0
-student that lapped 6 of 20). ``--skip-teacher RUN`` reuses a
-trained teacher (its time is then not counted); ``--finetune-steps 0`` skips RL.
+student that lapped 6 of 20). ``--skip-teacher RUN`` reuses a trained teacher
+(its time is then not counted).
 
     .venv/bin/python tools/stage1_camera_pipeline.py --out runs/stage1_camera_pipeline
 """
@@ -65,10 +69,12 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("runs/stage1_camera_pipeline"))
     parser.add_argument("--skip-teacher", metavar="RUN", help="reuse this teacher run")
     parser.add_argument("--teacher-preset", default="stage1_camera_teacher")
-    parser.add_argument("--distill-steps", type=int, default=32_768)
-    parser.add_argument("--iterations", type=int, default=4)
+    parser.add_argument("--distill-steps", type=int, default=65_536)
+    parser.add_argument("--iterations", type=int, default=8)
     parser.add_argument("--updates-per-sample", type=float, default=16.0)
-    parser.add_argument("--finetune-steps", type=int, default=61_440, help="0: no RL fine-tuning")
+    parser.add_argument(
+        "--finetune-steps", type=int, default=0, help="PPO fine-tuning steps (0: none)"
+    )
     parser.add_argument("--finetune-lr", type=float, default=1e-4)
     parser.add_argument("--episodes", type=int, default=20)
     parser.add_argument(
