@@ -380,6 +380,6 @@ def compute_terms(
         "lap": 1.0 if lap_completed else 0.0,
         "proximity": proximity,
         "step": 1.0,
-        "steer_change": min(1.0, float(steering_change_deg) / (2.0 * max_steering_deg)),
         "function": float(function_value),
+        "steer_change": min(1.0, float(steering_change_deg) / (2.0 * max_steering_deg)),
     }
