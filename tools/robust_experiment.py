@@ -40,6 +40,7 @@ import json
 import os
 import time
 import tomllib
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -51,7 +52,7 @@ import torch
 from racing import make_env
 from racing.rewards.terms import TERM_NAMES
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
-from robust_marl.common.training import MetricsLogger, train
+from robust_marl.common.training import EvalCallback, MetricsLogger, train
 from robust_marl.robust.evaluation import robust_evaluate
 from robust_marl.robust.experiments import (
     MixedTeam,
@@ -85,6 +86,8 @@ class Settings:
     eval_seed: int
     log_every: int
     out: str
+    select_every: int = 0
+    select_episodes: int = 3
 
 
 def read_preset() -> dict[str, Any]:
@@ -131,13 +134,17 @@ def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
     return RobustMADDPG.from_env(env, cfg)
 
 
-def evaluate(policy: Any, s: Settings, seed: int, agents: list[str] | None, nature: bool) -> Any:
+def evaluate(
+    policy: Any, s: Settings, seed: int, agents: list[str] | None, nature: bool,
+    episodes: int | None = None, eval_seed: int | None = None,
+) -> Any:  # fmt: skip
     env: Any = make_env("multicar", **env_options(s))
     try:
         ws = hull(s)
         return robust_evaluate(
             policy, env, dict.fromkeys(agents or env.possible_agents, ws),
-            episodes=s.eval_episodes, seed=s.eval_seed,
+            episodes=s.eval_episodes if episodes is None else episodes,
+            seed=s.eval_seed if eval_seed is None else eval_seed,
             nature_episodes=s.nature_episodes if nature else 0,
             nature_seed=s.eval_seed + 10_000, nature_steps=s.nature_steps,
             info_keys=INFO_KEYS, torch_seed=seed,
@@ -146,8 +153,41 @@ def evaluate(policy: Any, s: Settings, seed: int, agents: list[str] | None, natu
         env.close()
 
 
+#: Offset of the validation episodes' seeds from ``eval_seed``: checkpoints are
+#: chosen on other episodes than the ones they are scored on (the natures'
+#: episodes use +10,000).
+SELECT_SEED_OFFSET = 20_000
+
+
+def selection_metric(method: str) -> str:
+    """What a method's checkpoint is chosen by: the objective it was trained for.
+
+    MADDPG maximises the nominal return, an arena's MADDPG that arena's return,
+    the robust learner the worst case over the hull (its worst fixed arena).
+    """
+    if method == "robust":
+        return "worst_fixed"
+    if method.startswith("arena_"):
+        return f"points/{method.removeprefix('arena_')}"
+    return "nominal"
+
+
+def checkpoint_name(s: Settings) -> str:
+    """The checkpoint a job is scored (and cross-played) with."""
+    return "best.pt" if s.select_every > 0 else "final.pt"
+
+
 def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
-    """Train one (method, seed), save it, evaluate it in every arena; a plain function."""
+    """Train one (method, seed), save it, evaluate it in every arena; a plain function.
+
+    With ``select_every > 0`` the policy is validated every that many steps on
+    ``select_episodes`` episodes of their own seeds, and the checkpoint with the
+    best score of :func:`selection_metric` (ties: the later one) is the one
+    scored. Why: off-policy actor-critics oscillate, and in the 15,000-step
+    experiment two robust runs that lapped in training ended on a policy that
+    did not (``docs/results/robust_arena_5seeds.md``); every field's practice
+    (SB3's ``EvalCallback``, ``race train --best``) is to keep the best one.
+    """
     torch.set_num_threads(1)
     out = job_dir(s.out, method, seed)
     out.mkdir(parents=True, exist_ok=True)
@@ -155,13 +195,37 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
     learner = build_learner(method, env, seed, s)
     (out / "metrics.jsonl").unlink(missing_ok=True)
     logger = MetricsLogger(every=s.log_every, path=out / "metrics.jsonl")
+    metric = selection_metric(method)
+    best: dict[str, Any] = {"score": -float("inf"), "step": None}
+
+    def validate(lrn: Any) -> dict[str, float]:
+        res = evaluate(
+            lrn, s, seed, None, nature=False, episodes=s.select_episodes,
+            eval_seed=s.eval_seed + SELECT_SEED_OFFSET,
+        )  # fmt: skip
+        score = per_seed(res, metric)
+        if score >= best["score"]:
+            best.update(score=score, step=lrn.global_step)
+            lrn.save(out / "best.pt", include_buffer=False)
+        return {"selection_score": score}
+
+    callbacks: list[Any] = [logger]
+    selector = None
+    if s.select_every > 0:
+        selector = EvalCallback(validate, every=s.select_every)
+        callbacks.append(selector)
     t0 = time.perf_counter()
-    train(learner, env, s.steps, callbacks=[logger])
+    train(learner, env, s.steps, callbacks=callbacks)
     train_s = time.perf_counter() - t0
     learner.save(out / "final.pt", include_buffer=False)
     env.close()
     t1 = time.perf_counter()
-    result = evaluate(learner, s, seed, None, nature=True)
+    policy: Any = learner
+    if selector is not None:
+        spec_env = make_env("multicar", **env_options(s))
+        policy = type(learner).from_checkpoint(out / "best.pt", spec_env)
+        spec_env.close()
+    result = evaluate(policy, s, seed, None, nature=True)
     result["eval_seed"] = result.pop("seed")
     result.update(
         train_seconds=train_s, eval_seconds=time.perf_counter() - t1,
@@ -171,6 +235,14 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
             for r in logger.rows
         ],
     )  # fmt: skip
+    if selector is not None:
+        result["selection"] = {
+            "metric": metric, "best_step": best["step"], "best_score": best["score"],
+            "history": [
+                {"step": step, "score": vals["eval/selection_score"]}
+                for step, vals in selector.history
+            ],
+        }  # fmt: skip
     return result
 
 
@@ -181,7 +253,7 @@ def cross_job(pair: str, seed: int, s: Settings) -> dict[str, Any]:
     env: Any = make_env("multicar", **env_options(s))
     learners = {
         m: (RobustMADDPG if m == "robust" else MADDPG).from_checkpoint(
-            job_dir(s.out, m, seed) / "final.pt", env
+            job_dir(s.out, m, seed) / checkpoint_name(s), env
         )
         for m in (row, col)
     }
@@ -193,7 +265,7 @@ def cross_job(pair: str, seed: int, s: Settings) -> dict[str, Any]:
     return result
 
 
-def per_seed(result: dict[str, Any], metric: str) -> float:
+def per_seed(result: Mapping[str, Any], metric: str) -> float:
     """Mean over the scored cars of one metric (``nominal``, ``points/<name>``, ``info/<key>``)."""
     vals = []
     for row in result["agents"].values():
@@ -279,18 +351,28 @@ def main() -> None:
     p.add_argument("--nature-steps", type=int, default=300)
     p.add_argument("--eval-seed", type=int, default=50_000)
     p.add_argument("--log-every", type=int, default=2_000)
+    p.add_argument(
+        "--select-every",
+        type=int,
+        default=0,
+        help="validate every N steps and score each run's best checkpoint by its own "
+        "objective (0: the last one)",
+    )
+    p.add_argument("--select-episodes", type=int, default=3, help="validation episodes")
     p.add_argument("--cross-play", action="store_true")
     p.add_argument("--out", default="runs/robust_experiment")
     p.add_argument("--summarise-only", action="store_true")
     args = p.parse_args()
     if args.seeds < 1 or args.steps < 1:
         raise SystemExit("--seeds and --steps must be >= 1")
+    if args.select_every < 0 or args.select_episodes < 1:
+        raise SystemExit("--select-every must be >= 0 and --select-episodes >= 1")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     s = Settings(
         read_preset(), args.steps, args.batch_size, args.hidden, args.learning_starts,
         args.episode_steps, args.eval_episodes, args.nature_episodes, args.nature_steps,
-        args.eval_seed, args.log_every, str(out),
+        args.eval_seed, args.log_every, str(out), args.select_every, args.select_episodes,
     )  # fmt: skip
     methods = ["maddpg", "robust", *(f"arena_{a}" for a in arenas(s) if a != "nominal")]
     jobs = [(m, seed) for seed in range(args.seeds) for m in methods]
@@ -309,7 +391,17 @@ def main() -> None:
         f"{args.hidden}x{args.hidden} networks), {args.eval_episodes} evaluation episodes of at "
         f"most {args.episode_steps} steps; per seed the mean over episodes and both cars, then "
         "the mean over seeds ± 95% t-interval; last columns: robust minus each method, paired "
-        "t-test over seeds.\n\n" + summary_table(summary, labels, {}, "robust")
+        "t-test over seeds."
+        + (
+            f" Each run is scored with its best checkpoint of a validation every "
+            f"{args.select_every} steps ({args.select_episodes} episodes of other seeds), chosen "
+            "by its own objective (MADDPG: nominal return; arena MADDPG: its arena's return; "
+            "robust: worst fixed arena)."
+            if args.select_every > 0
+            else " Each run is scored with its last checkpoint."
+        )
+        + "\n\n"
+        + summary_table(summary, labels, {}, "robust")
     )
     cross_summary = None
     if args.cross_play:

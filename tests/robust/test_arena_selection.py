@@ -1,0 +1,64 @@
+"""The arena experiment's checkpoint selection (``tools/robust_experiment.py --select-every``)."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+from racing import make_env
+from robust_marl.algos.maddpg import MADDPG
+from tests.paths import REPO
+
+
+def load_tool() -> ModuleType:
+    path = REPO / "tools" / "robust_experiment.py"
+    spec = importlib.util.spec_from_file_location("robust_experiment_tool", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up while building
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_each_method_is_chosen_by_its_own_objective() -> None:
+    rx = load_tool()
+    assert rx.selection_metric("maddpg") == "nominal"
+    assert rx.selection_metric("robust") == "worst_fixed"
+    assert rx.selection_metric("arena_center_heavy") == "points/center_heavy"
+
+
+@pytest.mark.slow
+def test_the_scored_checkpoint_is_the_best_validated_one(tmp_path: Path) -> None:
+    rx = load_tool()
+    s = rx.Settings(
+        rx.read_preset(), steps=450, batch_size=32, hidden=32, learning_starts=100,
+        episode_steps=40, eval_episodes=1, nature_episodes=1, nature_steps=10,
+        eval_seed=123, log_every=150, out=str(tmp_path), select_every=150, select_episodes=2,
+    )  # fmt: skip
+    result = rx.train_job("maddpg", 0, s)
+    sel = result["selection"]
+    history = sel["history"]
+    assert [h["step"] for h in history] == [150, 300, 450]
+    scores = [h["score"] for h in history]
+    best = max(scores)
+    # The best score, the later one of a tie.
+    assert sel["best_score"] == best
+    assert sel["best_step"] == max(h["step"] for h in history if h["score"] == best)
+    # best.pt is the policy that scored it: validating it again gives the same score.
+    job = rx.job_dir(s.out, "maddpg", 0)
+    env = make_env("multicar", **rx.env_options(s))
+    chosen = MADDPG.from_checkpoint(job / "best.pt", env)
+    env.close()
+    assert chosen.global_step == sel["best_step"]
+    again = rx.evaluate(
+        chosen, s, 0, None, nature=False, episodes=2,
+        eval_seed=s.eval_seed + rx.SELECT_SEED_OFFSET,
+    )  # fmt: skip
+    assert rx.per_seed(again, "nominal") == pytest.approx(best, abs=1e-9)
+    # And it is the checkpoint the job was scored with, not the last one.
+    scored = rx.evaluate(chosen, s, 0, None, nature=False)
+    assert scored["agents"]["car_0"]["nominal"] == result["agents"]["car_0"]["nominal"]
