@@ -102,6 +102,7 @@ class Settings:
     eval_seed: int
     learner: dict[str, Any]
     out: str
+    nature_start: str = "centre"
 
 
 def uncertain_agents(scenario: str, agents: list[str]) -> list[str]:
@@ -135,7 +136,7 @@ def build(method: str, env: MPETerms, seed: int, s: Settings) -> MADDPG:
     fixed = {a: {"kind": "nominal"} for a in env.possible_agents if a.startswith("adversary")}
     cfg = RobustMADDPGConfig(
         **common, term_names=SCENARIOS[s.scenario], nominal_weights=MPE_NOMINAL[s.scenario],
-        uncertainty=hull_spec(s.scenario), agent_uncertainty=fixed,
+        uncertainty=hull_spec(s.scenario), agent_uncertainty=fixed, nature_start=s.nature_start,
     )  # fmt: skip
     return RobustMADDPG.from_env(env, cfg)
 
@@ -259,6 +260,13 @@ def main() -> None:
     p.add_argument("--eval-seed", type=int, default=90_000)
     p.add_argument("--arena-methods", action="store_true", help="also one MADDPG per arena")
     p.add_argument("--cross-play", action="store_true", help="also mixed teams of methods")
+    p.add_argument(
+        "--nature-start",
+        choices=("centre", "nominal"),
+        default="centre",
+        help="where the robust learner's natures start: the hull's centroid, or its nominal "
+        "vertex (RobustMADDPGConfig.nature_start)",
+    )
     p.add_argument("--out", default=None)
     p.add_argument("--summarise-only", action="store_true")
     args = p.parse_args()
@@ -272,6 +280,7 @@ def main() -> None:
     settings = Settings(
         args.scenario, args.steps, args.batch_size, args.train_every, args.eval_episodes,
         args.nature_episodes, args.nature_steps, args.eval_seed, learner, str(out),
+        args.nature_start,
     )  # fmt: skip
     methods = ["maddpg", "robust"]
     if args.arena_methods:

@@ -73,6 +73,7 @@ from robust_marl.errors import ConfigError
 from robust_marl.robust.nature import NATURE_OUT_SCALE, NatureNet
 from robust_marl.robust.weight_sets import (
     FloatArray,
+    HullWeightSet,
     WeightSet,
     check_term_names,
     make_weight_set,
@@ -80,6 +81,17 @@ from robust_marl.robust.weight_sets import (
 )
 
 __all__ = ["RobustMADDPG", "RobustMADDPGConfig"]
+
+#: Where a nature starts. ``"centre"``: its set's centre (the hull's centroid,
+#: the box's or ball's nominal point). ``"nominal"``: the nominal weighting,
+#: which for a box or a ball is the centre already and for a hull is the
+#: nominal vertex (``include_nominal = true``) at :data:`NOMINAL_START_MASS`.
+#: Why: a hull's centroid can be far from any arena a car is ever raced in; on
+#: mpe2 simple_spread the centroid of {coverage, safety, nominal} charges 3.5
+#: per collision where every arena but one charges 0.1-0.5, so the robust
+#: critics first learn a reward no arena pays, and the actors with them.
+NATURE_STARTS = ("centre", "nominal")
+NOMINAL_START_MASS = 0.95
 
 #: Offset of the nature networks' torch seed from the learner's seed: their own
 #: stream, so adding natures leaves the actors' and critics' initialisation alone.
@@ -101,7 +113,8 @@ class RobustMADDPGConfig(MADDPGConfig):
     on: ``"current"`` (the term critic at the current actors' actions, module
     docstring) or ``"replay"`` (the stored terms of the replayed actions); the
     term critic has its own ``term_critic_lr`` (0: the critic's rate) and
-    ``term_critic_hidden``.
+    ``term_critic_hidden``. ``nature_start`` is where the natures begin
+    (:data:`NATURE_STARTS`: the set's centre, or its nominal weighting).
     """
 
     term_names: tuple[str, ...] = ()
@@ -116,6 +129,7 @@ class RobustMADDPGConfig(MADDPGConfig):
     nature_target: str = "current"
     term_critic_lr: float = 0.0
     term_critic_hidden: tuple[int, ...] = (64, 64)
+    nature_start: str = "centre"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -125,6 +139,10 @@ class RobustMADDPGConfig(MADDPGConfig):
         if self.nature_target not in ("current", "replay"):
             raise ConfigError(
                 f"nature_target must be 'current' or 'replay', got {self.nature_target!r}"
+            )
+        if self.nature_start not in NATURE_STARTS:
+            raise ConfigError(
+                f"nature_start must be one of {NATURE_STARTS}, got {self.nature_start!r}"
             )
         if self.term_critic_lr < 0:
             raise ConfigError(f"term_critic_lr must be >= 0, got {self.term_critic_lr}")
@@ -140,12 +158,36 @@ class RobustMADDPGConfig(MADDPGConfig):
                 f"nature_optimizer must be 'adam' or 'sgd', got {self.nature_optimizer!r}"
             )
         for spec in (self.uncertainty, *self.agent_uncertainty.values()):
-            make_weight_set(spec, self.term_names, self.nominal_weights)  # validates
+            ws = make_weight_set(spec, self.term_names, self.nominal_weights)  # validates
+            if self.nature_start == "nominal":
+                nominal_vertex(ws)  # a hull without the nominal vertex is refused here
 
     def weight_set(self, agent: str) -> WeightSet:
         """The uncertainty set of ``agent``."""
         spec = self.agent_uncertainty.get(agent, self.uncertainty)
         return make_weight_set(spec, self.term_names, self.nominal_weights)
+
+
+def nominal_vertex(ws: WeightSet) -> int | None:
+    """The index of a hull's vertex that is its nominal weighting; None for a box or a
+    ball (their raw 0 is the nominal point). A ConfigError for a hull without one."""
+    if not isinstance(ws, HullWeightSet):
+        return None
+    hits = np.flatnonzero(np.all(np.isclose(ws.vertices, ws.nominal, rtol=0, atol=1e-12), axis=1))
+    if hits.size == 0:
+        raise ConfigError(
+            "nature_start = 'nominal' needs the nominal weighting among the hull's vertices "
+            "(set include_nominal = true)"
+        )
+    return int(hits[0])
+
+
+def nominal_logit(k: int) -> float:
+    """The logit offset that gives one of ``k`` softmax entries :data:`NOMINAL_START_MASS`."""
+    if k < 2:
+        return 0.0
+    m = NOMINAL_START_MASS
+    return float(np.log(m * (k - 1) / (1 - m)))
 
 
 class RobustMADDPG(MADDPG):
@@ -206,6 +248,9 @@ class RobustMADDPG(MADDPG):
                 assert isinstance(last, nn.Linear)
                 last.weight.mul_(NATURE_OUT_SCALE)
                 last.bias.mul_(NATURE_OUT_SCALE)
+                k = nominal_vertex(self.weight_sets[a]) if cfg.nature_start == "nominal" else None
+                if k is not None:
+                    last.bias[k] += nominal_logit(self.weight_sets[a].param_dim)
             self.natures[a] = net
             self.nature_opts[a] = (
                 torch.optim.Adam(net.parameters(), lr=cfg.nature_lr, foreach=True)

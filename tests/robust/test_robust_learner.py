@@ -285,3 +285,29 @@ def test_singleton_set_with_td3_fixes_reduces_to_matd3_exactly() -> None:
     assert any(k.startswith("critic2/") for k in p)
     for k, v in p.items():
         assert torch.equal(v, r[k]), k
+
+
+def test_nature_starts_at_the_nominal_vertex_when_asked() -> None:
+    env = TwoWeightingGame()
+    hull = dict(HULL, include_nominal=True)
+    centre = RobustMADDPG.from_env(env, robust_cfg(uncertainty=hull))
+    nominal = RobustMADDPG.from_env(env, robust_cfg(uncertainty=hull, nature_start="nominal"))
+    s = [env.state()]
+    # The hull {A = (1, 0), B = (0, 1), nominal = (0.9, 0.1)} has its centroid at
+    # (0.633, 0.367); the nominal start puts NOMINAL_START_MASS = 0.95 on (0.9, 0.1)
+    # and 0.025 on each other vertex: 0.95 * 0.9 + 0.025 = 0.88 (up to the 0.01-scaled
+    # random last layer).
+    assert centre.nature_point("agent_0", s)[0] == pytest.approx(1.9 / 3, abs=0.01)
+    assert nominal.nature_point("agent_0", s)[0] == pytest.approx(0.88, abs=0.01)
+    # Everything but the natures' last bias is initialised alike.
+    a, b = all_params(centre), all_params(nominal)
+    assert torch.equal(a["actor/agent_0"], b["actor/agent_0"])
+    # A box's nature starts at the nominal point either way.
+    box = {"kind": "box", "radii": 0.2}
+    w = RobustMADDPG.from_env(env, robust_cfg(uncertainty=box, nature_start="nominal"))
+    assert w.nature_point("agent_0", s) == pytest.approx([0.9, 0.1], abs=0.01)
+    # A hull without the nominal vertex, or an unknown start, is a one-line error.
+    with pytest.raises(ValueError, match="include_nominal = true"):
+        robust_cfg(nature_start="nominal")
+    with pytest.raises(ValueError, match="nature_start must be one of"):
+        robust_cfg(nature_start="middle")
