@@ -103,6 +103,7 @@ class Settings:
     learner: dict[str, Any]
     out: str
     nature_start: str = "centre"
+    nature_mode: str = "network"
 
 
 def uncertain_agents(scenario: str, agents: list[str]) -> list[str]:
@@ -137,6 +138,7 @@ def build(method: str, env: MPETerms, seed: int, s: Settings) -> MADDPG:
     cfg = RobustMADDPGConfig(
         **common, term_names=SCENARIOS[s.scenario], nominal_weights=MPE_NOMINAL[s.scenario],
         uncertainty=hull_spec(s.scenario), agent_uncertainty=fixed, nature_start=s.nature_start,
+        nature_mode=s.nature_mode,
     )  # fmt: skip
     return RobustMADDPG.from_env(env, cfg)
 
@@ -267,6 +269,13 @@ def main() -> None:
         help="where the robust learner's natures start: the hull's centroid, or its nominal "
         "vertex (RobustMADDPGConfig.nature_start)",
     )
+    p.add_argument(
+        "--nature-mode",
+        choices=("network", "exact"),
+        default="network",
+        help="the robust learner's nature: a network, or the exact worst case of the term "
+        "critic (RobustMADDPGConfig.nature_mode)",
+    )
     p.add_argument("--out", default=None)
     p.add_argument("--summarise-only", action="store_true")
     args = p.parse_args()
@@ -280,7 +289,7 @@ def main() -> None:
     settings = Settings(
         args.scenario, args.steps, args.batch_size, args.train_every, args.eval_episodes,
         args.nature_episodes, args.nature_steps, args.eval_seed, learner, str(out),
-        args.nature_start,
+        args.nature_start, args.nature_mode,
     )  # fmt: skip
     methods = ["maddpg", "robust"]
     if args.arena_methods:

@@ -91,6 +91,17 @@ __all__ = ["RobustMADDPG", "RobustMADDPGConfig"]
 #: per collision where every arena but one charges 0.1-0.5, so the robust
 #: critics first learn a reward no arena pays, and the actors with them.
 NATURE_STARTS = ("centre", "nominal")
+
+#: How nature answers. ``"network"``: the slides' nature network ``pi^0(s)``,
+#: descending on ``w(s) . T(x, mu(o))``. ``"exact"``: no network; at every sample
+#: nature plays ``argmin_{w in W} w . T(x, mu(o))`` itself, which every set
+#: computes in closed form (:meth:`WeightSet.worst_case`: a hull's worst
+#: vertex, a box's sign corner, a ball's boundary point). The network is the
+#: minimiser's smooth, lagging approximation: on mpe2 simple_spread it learnt to
+#: pick the coverage arena in 248 of 250 states, yet its softmax blurs the
+#: switch to the safety arena (10 per collision) into the states around each
+#: collision. The exact nature is the minimiser the network is trained to be.
+NATURE_MODES = ("network", "exact")
 NOMINAL_START_MASS = 0.95
 
 #: Offset of the nature networks' torch seed from the learner's seed: their own
@@ -115,6 +126,9 @@ class RobustMADDPGConfig(MADDPGConfig):
     term critic has its own ``term_critic_lr`` (0: the critic's rate) and
     ``term_critic_hidden``. ``nature_start`` is where the natures begin
     (:data:`NATURE_STARTS`: the set's centre, or its nominal weighting).
+    ``nature_mode`` (:data:`NATURE_MODES`) is ``"network"`` (the slides' nature
+    network) or ``"exact"``: no network, each sample's weighting is the set's
+    exact worst case of the term critic at the current actions.
     """
 
     term_names: tuple[str, ...] = ()
@@ -130,6 +144,7 @@ class RobustMADDPGConfig(MADDPGConfig):
     term_critic_lr: float = 0.0
     term_critic_hidden: tuple[int, ...] = (64, 64)
     nature_start: str = "centre"
+    nature_mode: str = "network"
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -143,6 +158,15 @@ class RobustMADDPGConfig(MADDPGConfig):
         if self.nature_start not in NATURE_STARTS:
             raise ConfigError(
                 f"nature_start must be one of {NATURE_STARTS}, got {self.nature_start!r}"
+            )
+        if self.nature_mode not in NATURE_MODES:
+            raise ConfigError(
+                f"nature_mode must be one of {NATURE_MODES}, got {self.nature_mode!r}"
+            )
+        if self.nature_mode == "exact" and self.nature_target != "current":
+            raise ConfigError(
+                "nature_mode = 'exact' takes the worst weighting of the term critic at the "
+                "current actions; it needs nature_target = 'current'"
             )
         if self.term_critic_lr < 0:
             raise ConfigError(f"term_critic_lr must be >= 0, got {self.term_critic_lr}")
@@ -304,7 +328,13 @@ class RobustMADDPG(MADDPG):
     def reward_for(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
         """Nature's reward ``pi^{0,i}(s) . t_i``, no gradient, float32 like the stored rewards."""
         with torch.no_grad():
-            w = self.nature_weights(batch, agent)
+            if self.config.nature_mode == "exact" and agent in self.term_critics:
+                worst, _ = self.weight_sets[agent].worst_case(
+                    self.current_terms(batch, agent).numpy()
+                )
+                w = torch.from_numpy(np.ascontiguousarray(worst))
+            else:
+                w = self.nature_weights(batch, agent)
             return weighted_sum(w, batch.extras["terms"][agent]).float()
 
     def current_terms(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
@@ -344,7 +374,7 @@ class RobustMADDPG(MADDPG):
             t_loss = self.term_critic_loss(batch, agent)
             self._step(self.term_opts[agent], t_loss, self._params[f"term_critic/{agent}"])
             metrics[f"losses/term_critic/{agent}"] = float(t_loss.item())
-        if self.updates % self.config.nature_every == 0:
+        if self.config.nature_mode == "network" and self.updates % self.config.nature_every == 0:
             loss = self.nature_loss(batch, agent)
             self._step(self.nature_opts[agent], loss, self._params[f"nature/{agent}"])
             metrics[f"losses/nature/{agent}"] = float(loss.item())
@@ -352,6 +382,11 @@ class RobustMADDPG(MADDPG):
 
     def nature_point(self, agent: str, centralised: Sequence[Any]) -> FloatArray:
         """Nature's weighting for one centralised input (``[state]`` or all observations)."""
+        if self.config.nature_mode == "exact":
+            raise ConfigError(
+                "an exact nature has no network: its weighting is the worst case of the term "
+                "critic at the current actions of a batch (reward_for)"
+            )
         parts: list[ObsTensor] = []
         spaces_ = (
             [self.obs_spaces[a] for a in self.agents]

@@ -311,3 +311,40 @@ def test_nature_starts_at_the_nominal_vertex_when_asked() -> None:
         robust_cfg(nature_start="nominal")
     with pytest.raises(ValueError, match="nature_start must be one of"):
         robust_cfg(nature_start="middle")
+
+
+def test_an_exact_nature_plays_the_worst_case_of_the_term_critic() -> None:
+    env = TwoWeightingGame(offset_range=0.5)
+    learner = RobustMADDPG.from_env(
+        env, robust_cfg(nature_mode="exact", learning_starts=50, buffer_size=300)
+    )
+    before = all_params(learner)
+    train(learner, env, 200)
+    after = all_params(learner)
+    # No nature network learns; the term critic does.
+    assert torch.equal(after["nature/agent_0"], before["nature/agent_0"])
+    assert not torch.equal(after["term_critic/agent_0"], before["term_critic/agent_0"])
+    batch = learner.sample_batch(64)
+    for agent in learner.learning:
+        t_now = learner.current_terms(batch, agent).numpy()
+        ws = learner.weight_sets[agent]
+        w = ws.vertices[np.argmin(t_now @ ws.vertices.T, axis=1)]  # a hull's worst vertex
+        stored = batch.extras["terms"][agent].numpy()
+        expected = np.sum(w * stored, axis=1).astype(np.float32)
+        assert np.array_equal(learner.reward_for(batch, agent).numpy(), expected)
+        # A term critic that expects a large loss in one term makes nature play the
+        # vertex that weights only that term: the reward is that stored term.
+        last = learner.term_critics[agent].head.net[-1]
+        for k in (0, 1):
+            with torch.no_grad():
+                last.bias[k] -= 1e3
+            got = learner.reward_for(batch, agent).numpy()
+            assert np.array_equal(got, stored[:, k].astype(np.float32)), k
+            with torch.no_grad():
+                last.bias[k] += 1e3
+    with pytest.raises(ValueError, match="exact nature has no network"):
+        learner.nature_point("agent_0", [env.state()])
+    with pytest.raises(ValueError, match="needs nature_target = 'current'"):
+        robust_cfg(nature_mode="exact", nature_target="replay")
+    with pytest.raises(ValueError, match="nature_mode must be one of"):
+        robust_cfg(nature_mode="oracle")
