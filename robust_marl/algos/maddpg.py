@@ -43,6 +43,7 @@ from robust_marl.common.checkpoint import (
     rng_state,
     save_checkpoint,
     set_rng_state,
+    with_field_defaults,
 )
 from robust_marl.common.nets import (
     ActionScaler,
@@ -544,7 +545,9 @@ class MADDPG:
     def load(self, path: str | os.PathLike[str]) -> None:
         """Restore a checkpoint written by :meth:`save` for the same config and spaces."""
         data = load_checkpoint(path, self.kind)
-        check_match(path, "config", data["config"], config_to_dict(self.config))
+        # A checkpoint from before a field existed has that field's default.
+        saved = with_field_defaults(type(self.config), data["config"])
+        check_match(path, "config", saved, config_to_dict(self.config))
         check_match(path, "spaces", data["signature"], self.signature())
         st = data["state"]
         for k, m in self._modules().items():

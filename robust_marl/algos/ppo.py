@@ -51,6 +51,7 @@ from robust_marl.common.checkpoint import (
     rng_state,
     save_checkpoint,
     set_rng_state,
+    with_field_defaults,
 )
 from robust_marl.common.nets import (
     MLP,
@@ -614,7 +615,7 @@ class PPO:
         """Restore a checkpoint written by :meth:`save` for the same config and spaces."""
         data = load_checkpoint(path, self.kind)
         # A checkpoint from before a field existed has that field's default.
-        saved = {**config_to_dict(PPOConfig()), **data["config"]}
+        saved = with_field_defaults(type(self.config), data["config"])
         check_match(path, "config", saved, config_to_dict(self.config))
         check_match(path, "spaces", data["signature"], self.signature())
         st = data["state"]

@@ -158,19 +158,38 @@ def digest(obj: Any) -> str:
     return h.hexdigest()
 
 
+def _plain(v: Any) -> Any:
+    if dataclasses.is_dataclass(v) and not isinstance(v, type):
+        return {f.name: _plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+    if isinstance(v, tuple | list):
+        return [_plain(x) for x in v]
+    if isinstance(v, dict):
+        return {str(k): _plain(x) for k, x in v.items()}
+    return v
+
+
 def config_to_dict(config: Any) -> dict[str, Any]:
     """A dataclass config as plain primitives (tuples become lists)."""
+    out: dict[str, Any] = _plain(config)
+    return out
 
-    def plain(v: Any) -> Any:
-        if dataclasses.is_dataclass(v) and not isinstance(v, type):
-            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
-        if isinstance(v, tuple | list):
-            return [plain(x) for x in v]
-        if isinstance(v, dict):
-            return {str(k): plain(x) for k, x in v.items()}
-        return v
 
-    return plain(config)
+def with_field_defaults(cls: type, saved: Mapping[str, Any]) -> dict[str, Any]:
+    """A saved config plus the defaults of the fields it predates.
+
+    A checkpoint written before a config field existed ran with that field's
+    default behaviour, so it loads into a config whose value is the default and
+    is refused (by :func:`check_match`) for any other value.
+    """
+    out: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        if f.name in saved:
+            continue
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = _plain(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            out[f.name] = _plain(f.default_factory())
+    return {**out, **saved}
 
 
 def config_from_dict(cls: type[T], d: Mapping[str, Any]) -> T:

@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.common.checkpoint import load_checkpoint, save_checkpoint
 from robust_marl.common.training import CheckpointCallback, train
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
 
@@ -348,3 +349,22 @@ def test_an_exact_nature_plays_the_worst_case_of_the_term_critic() -> None:
         robust_cfg(nature_mode="exact", nature_target="replay")
     with pytest.raises(ValueError, match="nature_mode must be one of"):
         robust_cfg(nature_mode="oracle")
+
+
+def test_a_checkpoint_from_before_a_config_field_loads_with_its_default(tmp_path: Path) -> None:
+    env = TwoWeightingGame()
+    learner = RobustMADDPG.from_env(env, robust_cfg(learning_starts=20))
+    train(learner, env, 40)
+    path = learner.save(tmp_path / "old.pt", include_buffer=False)
+    # Rewrite it as a checkpoint written before nature_start and nature_mode existed.
+    data = load_checkpoint(path)
+    for key in ("nature_start", "nature_mode"):
+        del data["config"][key]
+    save_checkpoint(path, {k: v for k, v in data.items() if k not in ("format", "version")})
+    old = RobustMADDPG.from_checkpoint(path, env)
+    assert (old.config.nature_start, old.config.nature_mode) == ("centre", "network")
+    assert torch.equal(all_params(old)["actor/agent_0"], all_params(learner)["actor/agent_0"])
+    # Into a learner that asks for another value of a field it predates: refused.
+    exact = RobustMADDPG.from_env(env, robust_cfg(learning_starts=20, nature_mode="exact"))
+    with pytest.raises(ValueError, match="config mismatch at nature_mode"):
+        exact.load(path)
