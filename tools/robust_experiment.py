@@ -24,7 +24,11 @@ only in cross-play); tables give the mean over seeds, a 95% Student-t interval
 and a paired t-test of the robust learner against each other method.
 
     python tools/robust_experiment.py --seeds 5 --steps 15000 --jobs 2 [--cross-play]
-        [--hidden 256] [--batch-size 128] [--out runs/robust_experiment]
+        [--hidden 256] [--batch-size 128] [--select-every 1000] [--out runs/robust_experiment]
+
+``--select-every N`` validates every run every N steps and scores its best
+checkpoint, each method by its own objective (:func:`selection_metric`);
+without it every run is scored by its last one.
 
 Each (method, seed) job is a plain function (:func:`train_job`), so any
 dispatcher can run it; run again with the same ``--out`` to resume a
