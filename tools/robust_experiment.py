@@ -140,9 +140,12 @@ def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
 
 def evaluate(
     policy: Any, s: Settings, seed: int, agents: list[str] | None, nature: bool,
-    episodes: int | None = None, eval_seed: int | None = None,
+    episodes: int | None = None, eval_seed: int | None = None, env: Any = None,
 ) -> Any:  # fmt: skip
-    env: Any = make_env("multicar", **env_options(s))
+    """Score ``policy`` in every arena on the experiment's evaluation episodes; ``env``
+    (closed afterwards) replaces the state-vector race, e.g. by its camera twin."""
+    if env is None:
+        env = make_env("multicar", **env_options(s))
     try:
         ws = hull(s)
         return robust_evaluate(

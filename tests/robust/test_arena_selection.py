@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import importlib.util
 import sys
 from pathlib import Path
@@ -10,6 +11,7 @@ from types import ModuleType
 import pytest
 
 from racing import make_env
+from racing.experiment.presets import load_preset
 from robust_marl.algos.maddpg import MADDPG
 from tests.paths import REPO
 
@@ -62,3 +64,39 @@ def test_the_scored_checkpoint_is_the_best_validated_one(tmp_path: Path) -> None
     # And it is the checkpoint the job was scored with, not the last one.
     scored = rx.evaluate(chosen, s, 0, None, nature=False)
     assert scored["agents"]["car_0"]["nominal"] == result["agents"]["car_0"]["nominal"]
+
+
+def load_student_tool() -> ModuleType:
+    path = REPO / "tools" / "arena_camera_students.py"
+    spec = importlib.util.spec_from_file_location("arena_camera_students_tool", path)
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.slow
+def test_a_camera_student_of_an_arena_job_is_scored_in_every_arena(tmp_path: Path) -> None:
+    rx = load_tool()
+    tool = load_student_tool()
+    s = rx.Settings(
+        rx.read_preset(), steps=300, batch_size=32, hidden=32, learning_starts=100,
+        episode_steps=40, eval_episodes=1, nature_episodes=0, nature_steps=10,
+        eval_seed=123, log_every=150, out=str(tmp_path / "exp"),
+    )  # fmt: skip
+    rx.train_job("arena_center_heavy", 0, s)
+    args = argparse.Namespace(steps=128, iterations=1, updates_per_sample=1, distill_batch_size=32)
+    r = tool.student_job(rx, s, "arena_center_heavy", 0, args, tmp_path / "students")
+    # The teacher's config.toml is the job's race: its arena's reward, its episode length.
+    job = rx.job_dir(s.out, "arena_center_heavy", 0)
+    teacher = load_preset(job / "config.toml")
+    assert teacher["env"]["reward"] == rx.arenas(s)["center_heavy"]
+    assert teacher["env"]["max_steps"] == 40 and teacher["env"]["observation"] == "state"
+    # The student drove from the camera and was scored like the state policies.
+    student = load_preset(tmp_path / "students" / "arena_center_heavy_s0" / "config.toml")
+    assert student["env"]["observation"] == "camera"
+    for agent in ("car_0", "car_1"):
+        row = r["agents"][agent]
+        assert set(row["points"]) == {*rx.arenas(s), "nominal"}
+        assert row["worst_fixed"]["mean"] <= min(p["mean"] for p in row["points"].values()) + 1e-9
