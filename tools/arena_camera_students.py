@@ -161,10 +161,10 @@ def main() -> None:
     args = p.parse_args()
     rx = experiment_tool()
     exp = Path(args.experiment)
-    meta_path = exp / "results.json"
-    if not meta_path.is_file():
-        raise SystemExit(f"{exp}: no results.json (run tools/robust_experiment.py first)")
-    meta = json.loads(meta_path.read_text())["meta"]
+    settings_path = exp / "settings.json"
+    if not settings_path.is_file():
+        raise SystemExit(f"{exp}: no settings.json (run tools/robust_experiment.py first)")
+    meta = json.loads(settings_path.read_text())
     st = dict(meta["settings"], out=str(exp))
     s = rx.Settings(meta["preset"], **st)
     out = Path(args.out or exp / "camera_students")
@@ -172,6 +172,8 @@ def main() -> None:
     results = []
     for seed in args.seeds:
         for method in args.methods:
+            if not (rx.job_dir(exp, method, seed) / "result.json").is_file():
+                raise SystemExit(f"{exp}: job {method} seed {seed} has not finished")
             path = out / f"{method}_s{seed}" / "arena_result.json"
             if path.is_file():
                 results.append(json.loads(path.read_text()))

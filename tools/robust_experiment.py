@@ -94,6 +94,11 @@ class Settings:
     select_episodes: int = 3
 
 
+def settings_dict(s: Settings) -> dict[str, Any]:
+    """The settings without the preset snapshot (stored beside them)."""
+    return {k: v for k, v in dataclasses.asdict(s).items() if k != "preset"}
+
+
 def read_preset() -> dict[str, Any]:
     """The robust preset, read once when the experiment starts (every job uses this
     snapshot, so editing the preset during the experiment cannot mix settings)."""
@@ -383,6 +388,8 @@ def main() -> None:
     )  # fmt: skip
     methods = ["maddpg", "robust", *(f"arena_{a}" for a in arenas(s) if a != "nominal")]
     jobs = [(m, seed) for seed in range(args.seeds) for m in methods]
+    # What the jobs run with, readable before the experiment ends (tools/arena_camera_students.py).
+    write_json(out / "settings.json", {"settings": settings_dict(s), "preset": s.preset})
     t0 = time.perf_counter()
     if args.summarise_only:
         paths = [job_dir(out, m, seed) / "result.json" for m, seed in jobs]
@@ -440,7 +447,7 @@ def main() -> None:
             m: float(np.mean([r["train_seconds"] for r in results if r["method"] == m]) / 60)
             for m in methods if any(r["method"] == m for r in results)
         },
-        "settings": {k: v for k, v in dataclasses.asdict(s).items() if k != "preset"},
+        "settings": settings_dict(s),
         "preset": s.preset,
     }  # fmt: skip
     write_json(
