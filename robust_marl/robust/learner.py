@@ -86,21 +86,23 @@ __all__ = ["RobustMADDPG", "RobustMADDPGConfig"]
 #: the box's or ball's nominal point). ``"nominal"``: the nominal weighting,
 #: which for a box or a ball is the centre already and for a hull is the
 #: nominal vertex (``include_nominal = true``) at :data:`NOMINAL_START_MASS`.
-#: Why: a hull's centroid can be far from any arena a car is ever raced in; on
-#: mpe2 simple_spread the centroid of {coverage, safety, nominal} charges 3.5
-#: per collision where every arena but one charges 0.1-0.5, so the robust
-#: critics first learn a reward no arena pays, and the actors with them.
+#: Why an option: a hull's centroid can be far from every arena (on mpe2
+#: simple_spread the centroid of {coverage, safety, nominal} charges 3.5 per
+#: collision, the nominal reward 0.5). Measured there (3 seeds, 25,000 steps,
+#: ``docs/results/robust_issue15.md`` section 4) it changes nothing (worst
+#: arena +0.4, p = 0.80), so the centre stays the default.
 NATURE_STARTS = ("centre", "nominal")
 
 #: How nature answers. ``"network"``: the slides' nature network ``pi^0(s)``,
 #: descending on ``w(s) . T(x, mu(o))``. ``"exact"``: no network; at every sample
 #: nature plays ``argmin_{w in W} w . T(x, mu(o))`` itself, which every set
 #: computes in closed form (:meth:`WeightSet.worst_case`: a hull's worst
-#: vertex, a box's sign corner, a ball's boundary point). The network is the
-#: minimiser's smooth, lagging approximation: on mpe2 simple_spread it learnt to
-#: pick the coverage arena in 248 of 250 states, yet its softmax blurs the
-#: switch to the safety arena (10 per collision) into the states around each
-#: collision. The exact nature is the minimiser the network is trained to be.
+#: vertex, a box's sign corner, a ball's boundary point): the minimiser the
+#: network is trained to approximate, without its lag. Measured (same section):
+#: on mpe2 simple_spread +2.5 worst arena over the network (3 seeds, p = 0.17,
+#: within noise); on a game whose saddle is an interior mixture of weightings it
+#: chatters between vertices (actions up to 0.23 from the max-min answer, where
+#: the network settles within 0.06), so the network stays the default.
 NATURE_MODES = ("network", "exact")
 NOMINAL_START_MASS = 0.95
 
