@@ -12,7 +12,9 @@ frames, 4 envs), timed in one process, one thread, the set-ups alternated over
 * ``dagger``: ``race distill``'s loop (env steps with the teacher labelling and
   the student acting, batched across envs, plus its regression updates at the
   default 4 passes per sample; the teacher is an untrained state PPO, which
-  costs the same).
+  costs the same);
+* ``dagger_parallel``: the same with ``[distill] parallel = true``: the sub-envs
+  step in processes of their own while this process fits (two cores).
 
 Each row: env samples per second of wall clock and per CPU-second of this
 process (the machine is shared: CPU time is the steadier figure), median over
@@ -63,15 +65,15 @@ def time_ppo(kind: str, steps: int) -> tuple[float, float, int]:
         env.close()
 
 
-def time_dagger(steps: int) -> tuple[float, float, int]:
+def time_dagger(steps: int, parallel: bool) -> tuple[float, float, int]:
     config = load_preset("stage1_camera_ppo")
-    venv = make_distill_env(config, 2, [])
+    venv = make_distill_env(config, 2, [], processes=parallel)
     try:
         state = venv.single_observation_space.spaces["state"]
         teacher = PPO(state, venv.single_action_space, 4, PPOConfig())
         student = build_learner(LEARNERS["ppo"], config, venv)
         net = student.net
-        dcfg = DAggerConfig(iterations=1, steps_per_iteration=steps)
+        dcfg = DAggerConfig(iterations=1, steps_per_iteration=steps, fit_while_stepping=parallel)
         reg = Regressor(
             net.mean_action, [*net.pi_encoder.parameters(), *net.pi_head.parameters()], dcfg
         )
@@ -94,14 +96,14 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
-    kinds = ("ppo_camera_critic", "ppo_state_critic", "dagger")
+    kinds = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_parallel")
     walls: dict[str, list[float]] = {k: [] for k in kinds}
     cpus: dict[str, list[float]] = {k: [] for k in kinds}
     loads = [os.getloadavg()[0]]
     for _ in range(args.repeats):
         for kind in kinds:
-            if kind == "dagger":
-                wall, cpu, n = time_dagger(args.steps)
+            if kind.startswith("dagger"):
+                wall, cpu, n = time_dagger(args.steps, parallel=kind == "dagger_parallel")
             else:
                 wall, cpu, n = time_ppo(kind, args.steps)
             walls[kind].append(n / wall)

@@ -241,9 +241,13 @@ def test_an_existing_run_is_not_overwritten_by_accident(
 
 
 @pytest.mark.slow
-def test_sigterm_saves_a_checkpoint_and_resume_continues_from_it(tmp_path: Path) -> None:
+@pytest.mark.parametrize("env_processes", [False, True], ids=["envs_here", "env_processes"])
+def test_sigterm_saves_a_checkpoint_and_resume_continues_from_it(
+    tmp_path: Path, env_processes: bool
+) -> None:
     out = tmp_path / "stopped"
     overrides = [
+        f"train.env_processes={str(env_processes).lower()}",
         "learner.num_envs=1",
         "learner.num_steps=64",
         "learner.update_epochs=1",

@@ -118,6 +118,9 @@ DEFAULTS: dict[str, Any] = {
         # start a deterministic policy drives the same episode every time, so with
         # eval_random_start = true the episodes start at seeded random poses instead.
         "eval_random_start": False,
+        # true: each of the learner's envs steps in a process of its own (both cores
+        # step envs during a rollout; a single-car learner's envs only).
+        "env_processes": False,
     },
     "eval": {"episodes": 3, "seed": 10_000, "max_steps": 2000, "random_start": False},
 }
@@ -161,6 +164,7 @@ TRAIN_SCHEMA = Table(
         "checkpoint_every": Bounded(Scalar(int), 0),
         "eval_episodes": _POSITIVE,
         "eval_random_start": Scalar(bool),
+        "env_processes": Scalar(bool),
     }
 )
 EVAL_SCHEMA = Table(

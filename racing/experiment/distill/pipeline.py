@@ -108,6 +108,7 @@ def dagger_config(config: Mapping[str, Any]) -> DAggerConfig:
         batch_size=int(d["batch_size"]),
         lr=float(d["lr"]),
         seed=int(config["seed"]),
+        fit_while_stepping=bool(d["parallel"]),
     )
 
 

@@ -21,7 +21,11 @@ from racing.experiment.config.learner_registry import LEARNERS
 from racing.experiment.distill.pair_setup import DistillSetup
 from racing.experiment.distill.pairs import object_features_view
 from racing.experiment.runs.env_factory import env_spec, make_eval_env
-from racing.experiment.runs.episode_stats import EpisodeStats
+from racing.experiment.runs.episode_stats import (
+    EpisodeRecords,
+    EpisodeStats,
+    stats_in_subprocess,
+)
 from racing.experiment.runs.learner_factory import build_learner
 from racing.experiment.runs.run_dir import warm_start_checkpoint
 from racing.sim.quiet import quiet_native_output
@@ -31,21 +35,26 @@ from robust_marl.algos.ppo import PPO, make_vector_env
 
 def make_distill_env(
     student: Mapping[str, Any], teacher_k: int, sink: list[dict[str, float]],
-    teacher_view: str = "track",
+    teacher_view: str = "track", processes: bool = False,
 ) -> Any:  # fmt: skip
     """The student's race as a vector env of observation "both": the camera for the
-    student, the state vector (+ the teacher's box features) for the teacher."""
+    student, the state vector (+ the teacher's box features) for the teacher.
+    ``processes``: each sub-env steps in a process of its own (DAgger then fits
+    while they step), its finished episodes reaching ``sink`` through the infos."""
     stage, opts = env_spec(student)
     opts["observation"] = "both"
 
-    def one() -> Any:
+    def bare() -> Any:
         env = make_env(stage, **opts)
         assert isinstance(env, RaceEnv)
-        wrapped = ObjectFeatures(env, teacher_k, view=teacher_view) if teacher_k > 0 else env
-        return EpisodeStats(wrapped, sink)
+        return ObjectFeatures(env, teacher_k, view=teacher_view) if teacher_k > 0 else env
 
+    n = int(student["learner"]["num_envs"])
+    if processes:
+        workers = [stats_in_subprocess(bare)] * n
+        return EpisodeRecords(make_vector_env(workers, asynchronous=True), sink)
     with quiet_native_output():
-        return make_vector_env([one] * int(student["learner"]["num_envs"]))
+        return make_vector_env([lambda: EpisodeStats(bare(), sink)] * n)
 
 
 def build_student(student: Mapping[str, Any], venv: Any) -> PPO:
@@ -98,7 +107,9 @@ def single_car_setup(
 ) -> DistillSetup:
     """A PPO camera student of a single-car PPO teacher."""
     t_k = int(t_config["env"].get("object_features", 0))
-    venv = make_distill_env(config, t_k, episodes, object_features_view(t_config))
+    venv = make_distill_env(
+        config, t_k, episodes, object_features_view(t_config), dcfg.fit_while_stepping
+    )
     eval_env = make_eval_env(config, training=True)
     state_space = venv.single_observation_space.spaces["state"]
     teacher = LEARNERS["ppo"].restore(t_ckpt, (state_space, venv.single_action_space))

@@ -13,7 +13,13 @@ from racing.envs.race_env import RaceEnv
 from racing.envs.stages import make_env, make_parallel_env
 from racing.experiment.config.learner_registry import LEARNERS
 from racing.experiment.config.presets import RUN_ENV_KEYS
-from racing.experiment.runs.episode_stats import EpisodeStats, Guard, ParallelEpisodeStats
+from racing.experiment.runs.episode_stats import (
+    EpisodeRecords,
+    EpisodeStats,
+    Guard,
+    ParallelEpisodeStats,
+    stats_in_subprocess,
+)
 from racing.sim.quiet import quiet_native_output
 from robust_marl.algos.ppo import make_vector_env
 
@@ -107,8 +113,18 @@ def make_train_env(
             with_object_features(config, env), sink, guard, reward_name=reward_label(config)
         )
 
+    n = int(config["learner"]["num_envs"])
+    if config["train"].get("env_processes"):
+
+        def bare() -> gym.Env[Any, Any]:
+            env = make_env(stage, **opts)
+            assert isinstance(env, RaceEnv)
+            return with_object_features(config, env)
+
+        worker = stats_in_subprocess(bare, reward_label(config))
+        return EpisodeRecords(make_vector_env([worker] * n, asynchronous=True), sink, guard)
     with quiet_native_output():
-        return make_vector_env([one] * int(config["learner"]["num_envs"]))
+        return make_vector_env([one] * n)
 
 
 def make_eval_env(

@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
+import multiprocessing
+import signal
 from collections.abc import Callable, Mapping
 from contextlib import AbstractContextManager, nullcontext
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 from racing.envs.multicar_env import MultiCarRaceEnv
 from racing.errors import RacingError
+from racing.sim.quiet import quiet_native_output
 
 #: Entered around every env step and reset (a stop signal may cut them short there).
 Guard = Callable[[], AbstractContextManager[None]]
@@ -30,13 +34,19 @@ def check_reward(reward: float, step: int, what: str) -> None:
         )
 
 
+#: The info key under which an env stepping in another process hands its finished
+#: episode's record to :class:`EpisodeRecords` (a list given to a subprocess stays there).
+RECORD_KEY = "episode_record"
+
+
 class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
-    """Records each finished episode's DeepRacer metrics into a shared list."""
+    """Records each finished episode's DeepRacer metrics into a shared list; with
+    ``sink=None`` (an env in a subprocess) into the last step's ``info[RECORD_KEY]``."""
 
     def __init__(
         self,
         env: gym.Env[Any, Any],
-        sink: list[dict[str, float]],
+        sink: list[dict[str, float]] | None,
         guard: Guard | None = None,
         reward_name: str = "env.reward",
     ) -> None:
@@ -62,8 +72,76 @@ class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
         check_reward(float(reward), self._steps, self.reward_name)
         self._ret += float(reward)
         if term or trunc:
-            self.sink.append(episode_record(info, self._ret))
+            record = episode_record(info, self._ret)
+            if self.sink is None:
+                info = {**info, RECORD_KEY: record}
+            else:
+                self.sink.append(record)
         return obs, reward, term, trunc, info
+
+
+def stats_in_subprocess(
+    make: Callable[[], gym.Env[Any, Any]], reward_name: str = "env.reward"
+) -> Callable[[], gym.Env[Any, Any]]:
+    """The constructor of ``make()``'s env wrapped in EpisodeStats for a process of its
+    own (an AsyncVectorEnv worker): records go up through the infos, to an
+    :class:`EpisodeRecords` around the vector env; the parent handles stop signals."""
+
+    def build() -> gym.Env[Any, Any]:
+        # A worker killed by the Ctrl-C or SIGTERM meant for the parent would fail the
+        # step in flight; the parent stops, saves and closes its workers itself. (The
+        # vector env also calls this once in the parent, for the spaces: keep its handlers.)
+        if multiprocessing.parent_process() is not None:
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        with quiet_native_output():
+            env = make()
+        return EpisodeStats(env, None, reward_name=reward_name)
+
+    return build
+
+
+class EpisodeRecords:
+    """A vector env whose sub-envs (``EpisodeStats(env, None)`` in subprocesses) hand
+    their finished episodes' records up through the step's info: appends them to
+    ``sink`` in sub-env order, so the log reads as with envs in this process."""
+
+    def __init__(self, venv: Any, sink: list[dict[str, float]], guard: Guard | None = None) -> None:
+        self.venv = venv
+        self.sink = sink
+        self.guard = guard
+
+    def __getattr__(self, name: str) -> Any:
+        if name.startswith("_"):
+            raise AttributeError(name)
+        return getattr(self.venv, name)
+
+    def _collect(self, out: tuple[Any, ...]) -> tuple[Any, ...]:
+        final = out[-1].get("final_info", {})
+        records = final.get(RECORD_KEY)
+        if records:
+            for i in np.flatnonzero(final[f"_{RECORD_KEY}"]):
+                self.sink.append({k: float(v[i]) for k, v in records.items() if k[0] != "_"})
+        return out
+
+    def reset(self, **kwargs: Any) -> Any:
+        """Reset every sub-env."""
+        with self.guard() if self.guard is not None else nullcontext():
+            return self.venv.reset(**kwargs)
+
+    def step(self, actions: Any) -> tuple[Any, ...]:
+        """Step every sub-env; collect the records of the episodes that ended."""
+        with self.guard() if self.guard is not None else nullcontext():
+            return self._collect(self.venv.step(actions))
+
+    def step_wait(self, **kwargs: Any) -> tuple[Any, ...]:
+        """The pending step's results; collect the records of the episodes that ended."""
+        with self.guard() if self.guard is not None else nullcontext():
+            return self._collect(self.venv.step_wait(**kwargs))
+
+    def close(self) -> None:
+        """Close the vector env (and its subprocesses)."""
+        self.venv.close()
 
 
 class ParallelEpisodeStats:
