@@ -64,7 +64,7 @@ class CarSensors:
         if self.kind in CAMERA_KINDS:
             frame = self._perturb(i, core.camera_image(i), fresh, rng)
             out["camera"] = self._stack.reset(i, frame) if fresh else self._stack.push(i, frame)
-        if self.kind in ("state", "both"):
+        if self.kind in ("state", "camera_state"):
             out["state"] = state_observation(
                 core, i, self._opts.opponent_features, self._opts.state_view
             )
@@ -72,7 +72,7 @@ class CarSensors:
             if fresh and i == 0:
                 self._lidar.reset(core)
             out["lidar"] = self._lidar.observe(core, i, rng)
-        if self.kind in ("both", "camera_lidar"):
+        if self.kind in ("camera_state", "camera_lidar"):
             return out
         return out[self.kind]
 

@@ -123,5 +123,5 @@ def base_dim(space: spaces.Space[Any]) -> int:
     """Length of the state vector in ``space`` (a Box, or a Dict's "state"); camera-only raises."""
     state = space.spaces.get("state") if isinstance(space, spaces.Dict) else space
     if not isinstance(state, spaces.Box) or len(state.shape) != 1:
-        raise RacingError("object features need observation 'state' or 'both'")
+        raise RacingError("object features need observation 'state' or 'camera_state'")
     return int(state.shape[0])

@@ -73,7 +73,7 @@ def observation_space_for(
 ) -> spaces.Space[Any]:
     """The gymnasium space of one car's observation of ``kind``.
 
-    "camera", "state", "both" (a Dict of camera and state), "lidar" or
+    "camera", "state", "camera_state" (a Dict of camera and state), "lidar" or
     "camera_lidar" (a Dict of camera and lidar); ``extra_state`` more features
     follow the car's own in "state" (opponent features).
     """
@@ -90,14 +90,14 @@ def observation_space_for(
         return cam
     if kind == "state":
         return state
-    if kind == "both":
+    if kind == "camera_state":
         return spaces.Dict({"camera": cam, "state": state})
     if kind == "lidar":
         return scan
     if kind == "camera_lidar":
         return spaces.Dict({"camera": cam, "lidar": scan})
     raise RacingError(
-        f"observation must be 'camera', 'state', 'both', 'lidar' or 'camera_lidar', got {kind!r}"
+        f"observation must be 'camera', 'state', 'camera_state', 'lidar' or 'camera_lidar', got {kind!r}"
     )
 
 

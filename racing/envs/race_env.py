@@ -50,7 +50,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
     ``observation="camera"`` (default): uint8 ``(H, W, C * frame_stack)``, 160x120
     grayscale by default (see :class:`~racing.sensing.camera_config.CameraConfig`: resolution, RGB,
     stereo). ``"state"``: the privileged float32 vector of
-    :data:`~racing.sensing.features.CAR_FEATURE_NAMES`. ``"both"``: a Dict of the two.
+    :data:`~racing.sensing.features.CAR_FEATURE_NAMES`. ``"camera_state"``: a Dict of the two.
     ``"lidar"``: float32 lidar readings (:mod:`racing.sensing.lidar`, ``lidar={...}``:
     DeepRacer's 64 beams over +-150 degrees by default, or its sector outputs);
     ``"camera_lidar"``: a Dict of camera and lidar (DeepRacer's camera + LIDAR sensors).

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Self
 
 from racing.envs.actions import ActionMap
-from racing.envs.observation_kinds import CAMERA_KINDS, ObservationKind
+from racing.envs.observation_kinds import CAMERA_KINDS, ObservationKind, observation_kind
 from racing.envs.track_pool import TrackPool
 from racing.errors import RacingError, dataclass_options
 from racing.race.view import Driver
@@ -53,7 +53,8 @@ class RaceSpec:
     names, or a named pool ("deepracer": the drivable DeepRacer loops less the
     held-out ones). ``track_exclude``: names the pool never draws.
     ``observation``: "camera" (the car's own camera), "state" (the privileged
-    vector of :data:`~racing.sensing.features.CAR_FEATURE_NAMES`) or "both".
+    vector of :data:`~racing.sensing.features.CAR_FEATURE_NAMES`) or "camera_state"
+    (a Dict of the two; the older name "both" is read as it).
     ``action_space``: "continuous", "discrete" or a list of (steering, speed) pairs.
     ``speed_range``: the continuous action's speeds, m/s. ``steering_range``: its
     steering angles, degrees (None: DeepRacer's full [-30, 30]). ``reward``: a DeepRacer
@@ -117,6 +118,8 @@ class RaceSpec:
     offtrack_penalty: float | None = None
 
     def __post_init__(self) -> None:
+        # A frozen dataclass: the old name "both" becomes "camera_state" in place.
+        object.__setattr__(self, "observation", observation_kind(self.observation))
         if isinstance(self.frame_stack, bool) or not isinstance(self.frame_stack, numbers.Integral):
             raise RacingError(f"frame_stack must be a whole number, got {self.frame_stack!r}")
         if not 1 <= self.frame_stack <= MAX_FRAME_STACK:

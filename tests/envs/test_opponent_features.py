@@ -41,7 +41,7 @@ def test_the_bots_ahead_on_the_grid_are_reported_nearest_first() -> None:
 
 def test_a_car_behind_is_seen_and_empty_slots_read_as_no_car() -> None:
     env = make_env(
-        "multicar", track="oval", num_cars=2, observation="both", grid_spacing=0.8,
+        "multicar", track="oval", num_cars=2, observation="camera_state", grid_spacing=0.8,
         opponent_features=2,
     )  # fmt: skip
     obs, _ = env.reset(seed=0)

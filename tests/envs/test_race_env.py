@@ -28,12 +28,12 @@ SMALL_CAMERA = {"width": 64, "height": 48}
         {"observation": "state"},
         {"observation": "state", "action_space": "discrete"},
         {
-            "observation": "both",
+            "observation": "camera_state",
             "camera": {"width": 84, "height": 84, "stereo": True},
             "frame_stack": 2,
         },
     ],
-    ids=["camera", "state", "discrete", "both-stereo-stack"],
+    ids=["camera", "state", "discrete", "camera_state-stereo-stack"],
 )
 def test_check_env_passes_with_warnings_as_errors(kwargs: dict) -> None:
     env = gym.make("racing/TimeTrial-v0", track="oval", render_mode="rgb_array", **kwargs).unwrapped
@@ -52,7 +52,7 @@ def test_gymnasium_make() -> None:
 
 
 def _rollout(seed: int, steps: int) -> list:
-    env = RaceEnv("reinvent2018", observation="both", camera=SMALL_CAMERA, max_steps=steps)
+    env = RaceEnv("reinvent2018", observation="camera_state", camera=SMALL_CAMERA, max_steps=steps)
     obs, info = env.reset(seed=seed)
     out = [(obs["camera"].copy(), obs["state"].copy(), info["params"]["x"])]
     rng = np.random.default_rng(1234)

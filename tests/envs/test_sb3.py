@@ -22,7 +22,7 @@ SMALL = {"width": 64, "height": 48}
     [
         {"observation": "state"},
         {"observation": "camera", "camera": SMALL},
-        {"observation": "both", "camera": SMALL},
+        {"observation": "camera_state", "camera": SMALL},
         {"observation": "camera_lidar", "camera": SMALL},
         {"observation": "lidar", "action_space": "discrete"},
     ],

@@ -90,7 +90,7 @@ def _multi_rollout(seed: int) -> list[Any]:
     env = MultiCarRaceEnv(
         "reinvent2018",
         num_cars=3,
-        observation="both",
+        observation="camera_state",
         camera={"width": 32, "height": 24},
         bots=[{"speed": 1.2, "change_interval": [1.0, 2.0]}],
         obstacles={"count": 2, "placement": "random"},

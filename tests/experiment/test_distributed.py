@@ -272,7 +272,7 @@ def test_on_a_local_cluster(
 
 
 def test_ray_workers_build_the_training_envs_of_a_privileged_critic() -> None:
-    """A camera run whose value function reads the state trains on observation "both";
+    """A camera run whose value function reads the state trains on observation "camera_state";
     the workers' envs must give the learner that same Dict, not the camera alone."""
     from racing.experiment.config.presets import load_preset
     from racing.experiment.runs.env_factory import make_train_env

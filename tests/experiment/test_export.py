@@ -42,10 +42,10 @@ def _recorded(run: Path, steps: int = 25) -> tuple[list, list, object]:
 
 
 def test_exported_ppo_actor_matches_torch_on_camera_and_state(tmp_path: Path) -> None:
-    run = tmp_path / "both"
+    run = tmp_path / "camera_state"
     options = [
         *TINY_PPO,
-        "env.observation=both",
+        "env.observation=camera_state",
         "env.camera.width=64",
         "env.camera.height=48",
     ]
@@ -71,7 +71,7 @@ def test_exported_ppo_actor_matches_torch_on_camera_and_state(tmp_path: Path) ->
     inputs = json.loads(meta["inputs"])
     assert inputs[0]["name"] == "camera" and "scaled to [0, 1] inside" in inputs[0]["meaning"]
     assert inputs[0]["shape"] == ["N", 48, 64, 1] and inputs[1]["dtype"] == "float32"
-    assert json.loads(meta["state_features"])[0] and meta["observation"] == "both"
+    assert json.loads(meta["state_features"])[0] and meta["observation"] == "camera_state"
     assert json.loads(meta["camera"])["width"] == 64
     assert json.loads(meta["command_high"])[1] == pytest.approx(3.0)
 

@@ -219,3 +219,15 @@ def test_training_evaluations_can_start_at_random_poses() -> None:
         starts[training] = poses
     assert starts[False][0] == starts[False][1]
     assert starts[True][0] != starts[True][1]
+
+
+def test_the_old_observation_name_both_reads_as_camera_state() -> None:
+    """ "both" (camera + state) is still accepted, in a preset and in the env's spec,
+    and comes out under its current name."""
+    from racing.envs import MultiCarSpec, RaceSpec
+
+    config = load_preset("demo", ["env.observation=both"])
+    assert config["env"]["observation"] == "camera_state"
+    assert RaceSpec(observation="both").observation == "camera_state"  # type: ignore[arg-type]
+    assert MultiCarSpec(observation="both").observation == "camera_state"  # type: ignore[arg-type]
+    assert RaceSpec(observation="camera_state").observation == "camera_state"

@@ -131,7 +131,7 @@ def check_config(config: dict[str, Any], path: Path, blame: Blame | None = None)
     ):
         raise PresetError(
             f"{where.among('env.object_features', 'learner.name', 'env.observation')}: "
-            "env.object_features needs a single-car learner on 'state' or 'both' "
+            "env.object_features needs a single-car learner on 'state' or 'camera_state' "
             "observations (or a camera one with learner.critic_obs = 'state') and a count >= 0"
         )
     if config["learner"].get("critic_obs", "") not in ("", "state"):

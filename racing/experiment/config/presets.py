@@ -10,7 +10,7 @@ below)::
 
     [env]                             # keyword arguments of racing.make_env
     track = "reinvent2018"
-    observation = "state"             # camera | state | both | lidar | camera_lidar
+    observation = "state"             # camera | state | camera_state | lidar | camera_lidar
     reward = "terms"                  # a built-in name, a reward .py file, or [env.reward] weights
     obstacles = { placement = "explicit", positions = [[25.0, "inner"], [60.0, "outer"]] }
 
@@ -46,6 +46,7 @@ from pathlib import Path
 from typing import Any
 
 from racing.drivers.bots import LaneBotConfig
+from racing.envs.observation_kinds import OBSERVATION_ALIASES, ObservationKind
 from racing.envs.spec import MultiCarSpec, RaceSpec
 from racing.envs.stages import STAGES
 from racing.errors import RacingError
@@ -126,6 +127,7 @@ _REWARD_WEIGHTS = Table({t: Scalar(float) for t in TERM_NAMES})
 #: The preset (TOML) form of the env options whose Python type is richer than TOML's.
 _ENV_VALUE_SPECS: dict[str, Spec] = {
     "track": AnyOf(Scalar(str), ListOf(Scalar(str))),
+    "observation": Choice(typing.get_args(ObservationKind), OBSERVATION_ALIASES),
     "action_space": AnyOf(Choice(["continuous", "discrete"]), ListOf(ListOf(Scalar(float), 2))),
     "speed_range": ListOf(Scalar(float), 2),
     "steering_range": ListOf(Scalar(float), 2),

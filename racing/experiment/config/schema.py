@@ -147,16 +147,18 @@ class Bounded(Spec):
 
 
 class Choice(Spec):
-    """One of a few strings."""
+    """One of a few strings; ``aliases`` maps older names to the option they became."""
 
-    def __init__(self, options: Sequence[str]) -> None:
+    def __init__(self, options: Sequence[str], aliases: Mapping[str, str] | None = None) -> None:
         self.options = tuple(options)
+        self.aliases = dict(aliases or {})
         self.name = "one of " + ", ".join(repr(o) for o in self.options)
 
     def check(self, value: Any, key: str, source: str) -> Any:
-        """Accept one of the options; a near miss is suggested."""
+        """Accept one of the options (an alias as its option); a near miss is suggested."""
         if not isinstance(value, str):
             raise self.fail(value, key, source)
+        value = self.aliases.get(value, value)
         if value not in self.options:
             raise PresetError(
                 f"{source}: {key} = {value!r} is not valid{suggestion(value, self.options)}"

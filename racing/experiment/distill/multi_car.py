@@ -3,7 +3,7 @@
 The teacher is a run of a multi-agent learner (MADDPG, MATD3, MAPPO, robust
 MADDPG) that learned from the state vector, on the PettingZoo env
 (:class:`~racing.envs.multicar_env.MultiCarRaceEnv`: stage 3, or stage 2's
-learner among bots). DAgger drives the student's race with observation "both":
+learner among bots). DAgger drives the student's race with observation "camera_state":
 every car's camera frame goes to its student, its state vector to its teacher,
 and car ``i``'s label is car ``i``'s teacher actor on car ``i``'s own state
 (:mod:`robust_marl.algos.distill_parallel`). Decentralised on both sides: no
@@ -93,7 +93,7 @@ def multicar_setup(
 ) -> DistillSetup:
     """The :class:`~racing.experiment.distill.pair_setup.DistillSetup` of a multi-car pair."""
     stage, opts = env_spec(config)
-    opts["observation"] = "both"
+    opts["observation"] = "camera_state"
     # The teacher's state vector: its own opponent features (the camera has none).
     opts["opponent_features"] = int(t_config["env"].get("opponent_features", 0))
     with quiet_native_output():

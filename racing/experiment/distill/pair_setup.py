@@ -14,7 +14,7 @@ class DistillSetup:
     """What the DAgger loop (:func:`~racing.experiment.distill.student_run.distill_run`)
     needs for one kind of pair.
 
-    ``env``: the vector env DAgger drives (the student's race, observation "both");
+    ``env``: the vector env DAgger drives (the student's race, observation "camera_state");
     ``teacher``: observations -> unit actions; ``student``: the learner saved as the
     student run; ``streams_per_step``: DAgger rows per step of the student's own
     step count (1 for PPO, which counts every sub-env's steps; the number of cars

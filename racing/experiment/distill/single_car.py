@@ -1,6 +1,6 @@
 """A single-car distillation pair: a PPO camera student of a single-car PPO teacher.
 
-The student's race is a vector env of observation "both" (the camera for the
+The student's race is a vector env of observation "camera_state" (the camera for the
 student, the state vector and the teacher's box features for the teacher). With
 ``learner.critic_obs = "state"`` the student's value function reads what the
 teacher's read, so it starts from the teacher's value head.
@@ -33,10 +33,10 @@ def make_distill_env(
     student: Mapping[str, Any], teacher_k: int, sink: list[dict[str, float]],
     teacher_view: str = "track",
 ) -> Any:  # fmt: skip
-    """The student's race as a vector env of observation "both": the camera for the
+    """The student's race as a vector env of observation "camera_state": the camera for the
     student, the state vector (+ the teacher's box features) for the teacher."""
     stage, opts = env_spec(student)
-    opts["observation"] = "both"
+    opts["observation"] = "camera_state"
 
     def one() -> Any:
         env = make_env(stage, **opts)

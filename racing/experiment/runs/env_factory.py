@@ -28,7 +28,7 @@ def env_spec(
     """(stage, env options) for a resolved config.
 
     ``evaluation`` applies the ``[eval]`` limits (and drops the image randomisation),
-    ``video`` adds the on-car camera (observation "both", or "camera_lidar" for a
+    ``video`` adds the on-car camera (observation "camera_state", or "camera_lidar" for a
     lidar policy) for the video inset, ``bots`` replaces the opponents.
     Whether the stage is built as a Gymnasium or a PettingZoo env is the
     learner's choice (:func:`build_env`).
@@ -42,7 +42,7 @@ def env_spec(
         opts["max_steps"] = config["eval"]["max_steps"]
         opts["random_start"] = config["eval"]["random_start"]
     if video and opts["observation"] == "state":
-        opts["observation"] = "both"
+        opts["observation"] = "camera_state"
     if video and opts["observation"] == "lidar":
         opts["observation"] = "camera_lidar"
     if bots is not None:
@@ -66,10 +66,10 @@ def privileged_key(config: Mapping[str, Any]) -> str:
 
 def train_env_spec(config: Mapping[str, Any]) -> tuple[str, dict[str, Any]]:
     """:func:`env_spec` for training envs (here or on Ray workers): a camera run whose
-    value function reads the privileged state trains on observation "both"."""
+    value function reads the privileged state trains on observation "camera_state"."""
     stage, opts = env_spec(config)
     if privileged_key(config) == "state" and opts["observation"] == "camera":
-        opts["observation"] = "both"
+        opts["observation"] = "camera_state"
     return stage, opts
 
 
@@ -90,7 +90,7 @@ def make_train_env(
     ``guard`` is entered around every env step (see GracefulStop.interruptible).
 
     A learner whose value function reads the privileged state (``learner.critic_obs``)
-    trains on observation "both" (camera for the policy, state + box features for
+    trains on observation "camera_state" (camera for the policy, state + box features for
     the critic); its evaluation envs give the camera alone."""
     entry = LEARNERS[config["learner"]["name"]]
     stage, opts = train_env_spec(config)
@@ -132,5 +132,5 @@ def with_object_features(config: Mapping[str, Any], env: RaceEnv) -> Any:
     k = int(config["env"].get("object_features", 0))
     view = str(config["env"].get("object_features_view", "track"))
     # A camera-only env (a privileged-critic run acting) has no state to extend.
-    sees_state = env.observation_kind in ("state", "both")
+    sees_state = env.observation_kind in ("state", "camera_state")
     return ObjectFeatures(env, k, view=view) if k > 0 and sees_state else env

@@ -202,7 +202,7 @@ def _outcome(
 
 
 def _policy_obs(obs: Any, kind: str) -> Any:
-    """The part of a (possibly "both" / "camera_lidar") observation the policy was trained on."""
+    """The part of a (possibly "camera_state" / "camera_lidar") observation the policy was trained on."""
     if isinstance(obs, Mapping) and kind in ("camera", "state", "lidar") and kind in obs:
         return obs[kind]
     return obs

@@ -34,7 +34,7 @@ def policy_space(space: spaces.Space[Any], kind: str) -> spaces.Space[Any]:
 
 
 class PolicySpaces:
-    """A ParallelEnv's agents and spaces as the policy sees them (a "both" video env
+    """A ParallelEnv's agents and spaces as the policy sees them (a "camera_state" video env
     shows the policy only its ``kind`` part)."""
 
     def __init__(self, env: MultiCarRaceEnv, kind: str) -> None:
