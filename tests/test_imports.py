@@ -115,7 +115,7 @@ def test_the_registry_names_each_learner_class_by_its_kind() -> None:
         "from racing.experiment.config.learner_registry import LEARNERS, learner_class\n"
         "for name, entry in LEARNERS.items():\n"
         "    cls = learner_class(name)\n"
-        "    assert cls.kind == entry.kind, (name, cls.kind, entry.kind)\n"
+        "    assert cls.kind == entry.class_name, (name, cls.kind, entry.class_name)\n"
         "    assert cls.__module__.startswith('robust_marl.')\n"
         "print('ok')"
     )

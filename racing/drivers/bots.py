@@ -202,33 +202,33 @@ class PolicyBot:
 Bot = LaneBot | PolicyBot
 
 
-def make_bot(spec: Any, action_map: Callable[[Any], tuple[float, float]] | None = None) -> Bot:
+def make_bot(bot: Any, action_map: Callable[[Any], tuple[float, float]] | None = None) -> Bot:
     """A bot from a preset value: a bot, a LaneBotConfig, a dict of LaneBotConfig fields,
     or a dict ``{"policy": callable, "observation": "state" | "camera", "frame_stack": k}``
     for a frozen policy (its actions decoded with ``action_map``)."""
-    if isinstance(spec, LaneBot | PolicyBot):
-        return spec
-    if isinstance(spec, LaneBotConfig):
-        return LaneBot(spec)
-    if isinstance(spec, dict) and "policy" in spec:
+    if isinstance(bot, LaneBot | PolicyBot):
+        return bot
+    if isinstance(bot, LaneBotConfig):
+        return LaneBot(bot)
+    if isinstance(bot, dict) and "policy" in bot:
         if action_map is None:
             raise RacingError("a policy bot needs the env's action map to decode its actions")
-        extra = sorted(set(spec) - {"policy", "observation", "frame_stack"})
+        extra = sorted(set(bot) - {"policy", "observation", "frame_stack"})
         if extra:
             raise RacingError(
                 f"unknown policy-bot option(s) {extra}; valid: policy, observation, frame_stack"
             )
         return PolicyBot(
-            spec["policy"],
+            bot["policy"],
             action_map,
-            spec.get("observation", "state"),
-            int(spec.get("frame_stack", 1)),
+            bot.get("observation", "state"),
+            int(bot.get("frame_stack", 1)),
         )
-    if isinstance(spec, dict):
-        fields = dataclass_options(LaneBotConfig, spec, "bot")
+    if isinstance(bot, dict):
+        fields = dataclass_options(LaneBotConfig, bot, "bot")
         if "change_interval" in fields:
             fields["change_interval"] = tuple(fields["change_interval"])
         return LaneBot(LaneBotConfig(**fields))
     raise RacingError(
-        f"a bot must be a LaneBot, PolicyBot, LaneBotConfig or dict, got {type(spec).__name__}"
+        f"a bot must be a LaneBot, PolicyBot, LaneBotConfig or dict, got {type(bot).__name__}"
     )

@@ -14,7 +14,7 @@ from gymnasium import spaces
 from numpy.typing import NDArray
 
 from racing.errors import RacingError
-from racing.sim.dynamics import CarSpec
+from racing.sim.dynamics import CarConfig
 
 # DeepRacer-like default discrete action space: 5 steering angles x 2 speeds.
 DEFAULT_DISCRETE_ACTIONS: tuple[tuple[float, float], ...] = tuple(
@@ -27,12 +27,12 @@ class ActionMap:
 
     def __init__(
         self,
-        kind: str | Sequence[Sequence[float]],
+        action_space: str | Sequence[Sequence[float]],
         speed_range: tuple[float, float],
-        car: CarSpec,
+        car: CarConfig,
         steering_range: tuple[float, float] | None = None,
     ) -> None:
-        if isinstance(kind, str) and kind == "continuous":
+        if isinstance(action_space, str) and action_space == "continuous":
             lo, hi = speed_range
             if not car.min_speed <= lo < hi <= car.max_speed:
                 raise RacingError(
@@ -53,12 +53,12 @@ class ActionMap:
         else:
             table = (
                 np.asarray(DEFAULT_DISCRETE_ACTIONS, dtype=np.float64)
-                if isinstance(kind, str) and kind == "discrete"
-                else np.asarray(kind, dtype=np.float64)
+                if isinstance(action_space, str) and action_space == "discrete"
+                else np.asarray(action_space, dtype=np.float64)
             )
             if table.ndim != 2 or table.shape[1] != 2 or len(table) < 1:
                 raise RacingError(
-                    f"action_space must be 'continuous', 'discrete' or a list of (steering, speed) pairs, got {kind!r}"
+                    f"action_space must be 'continuous', 'discrete' or a list of (steering, speed) pairs, got {action_space!r}"
                 )
             self.table = table
             self.space = spaces.Discrete(len(table))

@@ -22,7 +22,7 @@ from racing.envs.spec import MultiCarSpec, build_race
 from racing.errors import RacingError
 from racing.race.core import RaceCore
 from racing.race.view import RaceView
-from racing.rewards.terms import RewardSpec, make_reward_spec
+from racing.rewards.terms import RewardConfig, make_reward_config
 from racing.sensing.features import CAR_FEATURE_DIM, FEATURE_BOUND
 from racing.sim.track import Track
 
@@ -50,7 +50,7 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
 
     Per agent, the weighting of its reward terms (``info[agent]["reward_terms"]``),
     with the race terms ``overtake`` and ``crash`` (contacts with other cars)
-    filled; ``reward`` is one spec for all agents, or a list with one per agent.
+    filled; ``reward`` is one reward for all agents, or a list with one per agent.
     ``info[agent]["params"]`` is the DeepRacer params dict plus the race keys of
     :func:`racing.rewards.params.race_fields` (other cars' relative position, heading,
     speed, progress gap; race position).
@@ -111,16 +111,16 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
                 raise RacingError(
                     f"reward list needs one entry per car ({num_cars}), got {len(reward)}"
                 )
-            specs = [make_reward_spec(r) for r in reward]
+            rewards = [make_reward_config(r) for r in reward]
         elif isinstance(reward, str | Path) and str(reward).endswith(".py"):
             # A reward file per car: DeepRacer imports a racer's file for its one agent, so
             # module-level state (a first waypoint, a timing window) must not mix cars.
-            specs = [make_reward_spec(reward) for _ in range(num_cars)]
+            rewards = [make_reward_config(reward) for _ in range(num_cars)]
         else:
-            one = make_reward_spec(reward)
-            specs = [RewardSpec(dict(one.weights), one.function) for _ in range(num_cars)]
-        self.reward_specs = specs
-        race = build_race(opts, specs)
+            one = make_reward_config(reward)
+            rewards = [RewardConfig(dict(one.weights), one.function) for _ in range(num_cars)]
+        self.reward_configs = rewards
+        race = build_race(opts, rewards)
         self.track = race.track
         self.action_map = race.action_map
         self.core: RaceCore | None = race.core

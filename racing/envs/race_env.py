@@ -23,7 +23,7 @@ from racing.envs.track_pool import POOL_RACES_KEPT
 from racing.errors import RacingError
 from racing.race.core import RaceCore
 from racing.race.view import RaceView
-from racing.rewards.terms import TERM_NAMES, make_reward_spec
+from racing.rewards.terms import TERM_NAMES, make_reward_config
 from racing.sensing.bullet_camera import BulletCamera
 from racing.sensing.camera_config import CameraConfig
 from racing.sim.track import Track
@@ -73,7 +73,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
 
     ``obstacles``: an :class:`~racing.sim.obstacles.ObstacleConfig` (or a dict of its
     fields, or a box count): static boxes in the lanes, alternating, random or at
-    given (progress %, lane) positions. ``bots``: a list of bot specs
+    given (progress %, lane) positions. ``bots``: a list of bot descriptions
     (:class:`~racing.drivers.bots.LaneBotConfig` fields as dicts, or
     ``{"policy": callable, "observation": "state"}`` for a frozen policy): cars
     the env drives itself. Boxes and bots are DeepRacer "objects" in ``params``.
@@ -131,7 +131,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
         opts = self.spec_options
         self.observation_kind: ObservationKind = opts.observation
         self.observation_space = spec_observation_space(opts)
-        self.reward_spec = make_reward_spec(opts.reward)
+        self.reward_spec = make_reward_config(opts.reward)
         self._pool = opts.track_pool()
         race = build_race(opts, [self.reward_spec], self._pool.track(self._pool.names[0]))
         # A pool's races, built on first draw and kept (building a world and its camera

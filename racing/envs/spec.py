@@ -26,7 +26,7 @@ from racing.envs.observation_kinds import CAMERA_KINDS, ObservationKind, observa
 from racing.envs.track_pool import TrackPool
 from racing.errors import RacingError, dataclass_options
 from racing.race.view import Driver
-from racing.rewards.terms import RewardSpec
+from racing.rewards.terms import RewardConfig
 from racing.sensing.camera_config import CameraConfig
 from racing.sensing.lidar import LidarConfig
 from racing.sensing.randomization import ImageRandomization
@@ -235,12 +235,12 @@ class BuiltRace:
 
 
 def build_race(
-    spec: RaceSpec, rewards: Sequence[RewardSpec], track: Track | None = None
+    spec: RaceSpec, rewards: Sequence[RewardConfig], track: Track | None = None
 ) -> BuiltRace:
-    """The race core of a spec, with one reward spec per learner car (on ``track``:
+    """The race core of a spec, with one reward config per learner car (on ``track``:
     default the spec's, a pool's first member).
 
-    Bots get neutral reward specs (their rewards are computed, never used). A
+    Bots get neutral reward configs (their rewards are computed, never used). A
     camera is rendered when the learners observe it or a policy bot reads one.
     """
     if spec.opponent_features < 0:
@@ -290,7 +290,7 @@ def build_race(
         **spec.core_extras(),
     )
     bot_map: dict[int, Driver] = {spec.num_learners + k: b for k, b in enumerate(bots)}
-    core = RaceCore(track, config, [*rewards, *(RewardSpec() for _ in bots)], bot_map)
+    core = RaceCore(track, config, [*rewards, *(RewardConfig() for _ in bots)], bot_map)
     return BuiltRace(track, core, action_map, camera)
 
 

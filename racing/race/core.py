@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from racing.errors import RacingError
 from racing.race.view import Driver, RaceView
 from racing.rewards.params import SceneObject, objects_fields, race_fields, wrap_degrees
-from racing.rewards.terms import RewardSpec, call_reward_function, compute_terms
+from racing.rewards.terms import RewardConfig, call_reward_function, compute_terms
 from racing.sensing.camera_config import CameraConfig, CameraRenderer
 from racing.sensing.cameras import make_camera
 from racing.sensing.features import car_features
@@ -123,12 +123,12 @@ class RaceCore:
         self,
         track: Track,
         config: CoreConfig,
-        rewards: list[RewardSpec],
+        rewards: list[RewardConfig],
         bots: dict[int, Driver] | None = None,
     ) -> None:
         if len(rewards) != config.num_cars:
             raise RacingError(
-                f"need one RewardSpec per car ({config.num_cars}), got {len(rewards)}"
+                f"need one RewardConfig per car ({config.num_cars}), got {len(rewards)}"
             )
         self.track = track
         self.config = config
@@ -525,13 +525,13 @@ class RaceCore:
             if tr.active and tr.steps > 0:
                 tr.offtrack_count += int(offtrack)
                 tr.crash_count += int(crashed)
-            spec = self.rewards[i]
+            reward = self.rewards[i]
             # DeepRacer judges an action after taking it, so a reward function first runs
             # at steps = 1; the pose at reset (steps = 0) is never judged.
             judged = tr.steps > 0 and not tr.paused
             fval = (
-                call_reward_function(spec.function, params)
-                if spec.function is not None and judged
+                call_reward_function(reward.function, params)
+                if reward.function is not None and judged
                 else 0.0
             )
             nearest = min(
@@ -561,7 +561,7 @@ class RaceCore:
             }
             self.params.append(params)
             self.terms.append(terms)
-            self.reward.append(spec.combine(terms))
+            self.reward.append(reward.combine(terms))
         # Evaluation resets happen after every car's params are built, so all see one world.
         resettable = self._resettable()
         for i, tr in enumerate(self.trackers):

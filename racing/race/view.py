@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from racing.sim.dynamics import CarSpec, CarState
+    from racing.sim.dynamics import CarConfig, CarState
     from racing.sim.track import PointProjection, Track
     from racing.sim.world import World, WorldConfig
 
@@ -93,7 +93,7 @@ class RaceView:
         return self._core.config.num_cars
 
     @property
-    def car_spec(self) -> CarSpec:
+    def car_spec(self) -> CarConfig:
         """Size and limits of the cars."""
         return self._core.config.world.car
 

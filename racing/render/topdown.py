@@ -126,13 +126,13 @@ class TopDownMap:
             cv2.fillConvexPoly(
                 img, self.rect(x, y, yaw, size[0], size[1]), (20, 120, 240), cv2.LINE_AA
             )
-        spec = world.config.car
+        car = world.config.car
         for i in range(world.num_cars):
             if race.started and not race.active(i):
                 continue
             st = world.car_state(i)
             poly = self.rect(
-                st.x, st.y, st.yaw, spec.length * 1.6, spec.width * 1.6
+                st.x, st.y, st.yaw, car.length * 1.6, car.width * 1.6
             )  # enlarged to be visible
             cv2.fillConvexPoly(img, poly, _bgr(CAR_COLORS[i % len(CAR_COLORS)]), cv2.LINE_AA)
             cv2.polylines(img, [poly], True, (255, 255, 255), 1, cv2.LINE_AA)

@@ -66,7 +66,7 @@ class SceneObject:
     y: float
     heading_deg: float
     speed: float
-    kind: str  # "box" or "car"
+    body: str  # "box" or "car"
     distance: float  # along the centre line from waypoint 0, metres
     left_of_center: bool
     distance_from_center: float

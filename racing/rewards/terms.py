@@ -75,12 +75,12 @@ def load_reward_file(path: str | Path) -> RewardFunction:
     p = Path(path)
     if not p.is_file():
         raise RewardFunctionError(f"{p}: reward file not found")
-    spec = importlib.util.spec_from_file_location(f"_reward_{p.stem}", p)
-    if spec is None or spec.loader is None:
+    module_spec = importlib.util.spec_from_file_location(f"_reward_{p.stem}", p)
+    if module_spec is None or module_spec.loader is None:
         raise RewardFunctionError(f"{p}: not a Python file")
-    module = importlib.util.module_from_spec(spec)
+    module = importlib.util.module_from_spec(module_spec)
     try:
-        spec.loader.exec_module(module)
+        module_spec.loader.exec_module(module)
     except (KeyboardInterrupt, StopRequested):
         raise
     except BaseException as exc:  # a user's file may raise anything at import, sys.exit too
@@ -331,7 +331,7 @@ BUILTIN_FUNCTIONS: dict[str, RewardFunction] = {
 
 
 @dataclass
-class RewardSpec:
+class RewardConfig:
     """How a car's reward is made from its terms: weights, plus an optional reward function."""
 
     weights: dict[str, float] = field(default_factory=lambda: dict(DEFAULT_WEIGHTS))
@@ -358,23 +358,23 @@ class RewardSpec:
         return float(sum(w[k] * terms[k] for k in TERM_NAMES if k in w))
 
 
-def make_reward_spec(reward: Any) -> RewardSpec:
-    """A RewardSpec from a preset value: a RewardSpec, a term-weight dict, a built-in
+def make_reward_config(reward: Any) -> RewardConfig:
+    """A RewardConfig from a preset value: a RewardConfig, a term-weight dict, a built-in
     function name, "terms" (the default weights), a path to a reward file, or a callable."""
-    if isinstance(reward, RewardSpec):
+    if isinstance(reward, RewardConfig):
         return reward
     if reward is None or reward == "terms":
-        return RewardSpec()
+        return RewardConfig()
     if isinstance(reward, Mapping):
-        return RewardSpec(weights={str(k): float(v) for k, v in reward.items()})
+        return RewardConfig(weights={str(k): float(v) for k, v in reward.items()})
     if callable(reward):
-        return RewardSpec(weights={}, function=reward)
+        return RewardConfig(weights={}, function=reward)
     if isinstance(reward, str | Path):
         text = str(reward)
         if text in BUILTIN_FUNCTIONS:
-            return RewardSpec(weights={}, function=BUILTIN_FUNCTIONS[text])
+            return RewardConfig(weights={}, function=BUILTIN_FUNCTIONS[text])
         if text.endswith(".py") or Path(text).exists():
-            return RewardSpec(weights={}, function=load_reward_file(text))
+            return RewardConfig(weights={}, function=load_reward_file(text))
         raise RacingError(
             f"unknown reward {text!r}; use a term-weight table, 'terms', a path to a reward .py file, "
             f"or one of {sorted(BUILTIN_FUNCTIONS)}"

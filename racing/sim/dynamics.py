@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 
 @dataclass(frozen=True)
-class CarSpec:
+class CarConfig:
     """Physical size and limits of a car (DeepRacer defaults)."""
 
     length: float = 0.30
@@ -41,24 +41,24 @@ class CarState:
     yaw_rate: float
 
 
-def clip_action(steering_deg: float, speed: float, spec: CarSpec) -> tuple[float, float]:
+def clip_action(steering_deg: float, speed: float, car: CarConfig) -> tuple[float, float]:
     """DeepRacer's clipping of a (steering angle, speed) command."""
-    steer = min(max(float(steering_deg), -spec.max_steering_deg), spec.max_steering_deg)
-    spd = min(max(float(speed), spec.min_speed), spec.max_speed)
+    steer = min(max(float(steering_deg), -car.max_steering_deg), car.max_steering_deg)
+    spd = min(max(float(speed), car.min_speed), car.max_speed)
     return steer, spd
 
 
 def drivetrain_step(
-    steer: float, speed: float, target: tuple[float, float], spec: CarSpec, dt: float
+    steer: float, speed: float, target: tuple[float, float], car: CarConfig, dt: float
 ) -> tuple[float, float, float]:
     """One sub-step of ``dt`` seconds: (steering deg, speed, yaw rate) after it.
 
     The steering servo and the speed follow the commanded ``target`` (steering deg,
-    speed) at their rate limits (``spec.steering_rate_deg``, ``spec.max_accel``); the
+    speed) at their rate limits (``car.steering_rate_deg``, ``car.max_accel``); the
     yaw rate is the kinematic bicycle's, ``v tan(delta) / wheelbase``.
     """
-    max_dsteer = spec.steering_rate_deg * dt
-    max_dv = spec.max_accel * dt
+    max_dsteer = car.steering_rate_deg * dt
+    max_dv = car.max_accel * dt
     steer += min(max(target[0] - steer, -max_dsteer), max_dsteer)
     speed += min(max(target[1] - speed, -max_dv), max_dv)
-    return steer, speed, speed * math.tan(math.radians(steer)) / spec.wheelbase
+    return steer, speed, speed * math.tan(math.radians(steer)) / car.wheelbase

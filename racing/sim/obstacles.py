@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from racing.errors import RacingError
-from racing.sim.dynamics import CarSpec
+from racing.sim.dynamics import CarConfig
 from racing.sim.track import Track
 
 Placement = Literal["alternate", "random", "explicit"]
@@ -130,7 +130,7 @@ def _check_boxes(
         clear = (
             clear_radius
             if config.placement != "explicit"
-            else 0.5 * (config.size[0] + CarSpec().length) + 0.05
+            else 0.5 * (config.size[0] + CarConfig().length) + 0.05
         )
         for start in keep_clear:
             gap = abs(dist[k] - start)

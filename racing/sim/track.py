@@ -958,8 +958,8 @@ class Track:
         return track
 
     def __repr__(self) -> str:
-        kind = "closed" if self.closed else "open"
-        return f"Track({self.name!r}, {kind}, {len(self.center)} waypoints, {self.length:.2f} m)"
+        shape = "closed" if self.closed else "open"
+        return f"Track({self.name!r}, {shape}, {len(self.center)} waypoints, {self.length:.2f} m)"
 
     # -------------------------------------------------------------- geometry
     def project(self, xy: ArrayLike) -> TrackProjection:

@@ -34,7 +34,7 @@ from numpy.typing import NDArray
 
 from racing.errors import RacingError
 from racing.sim.bullet import BulletClient, pybullet
-from racing.sim.dynamics import CarSpec, CarState, clip_action, drivetrain_step
+from racing.sim.dynamics import CarConfig, CarState, clip_action, drivetrain_step
 from racing.sim.quiet import quiet_native_output
 from racing.sim.track import Track
 
@@ -74,7 +74,7 @@ class WorldConfig:
     border_width: float = 0.05
     centerline_width: float = 0.03
     centerline_dash: float = 0.15
-    car: CarSpec = field(default_factory=CarSpec)
+    car: CarConfig = field(default_factory=CarConfig)
 
     def __post_init__(self) -> None:
         if self.control_hz <= 0:
@@ -141,7 +141,7 @@ class World:
         self._states: list[CarState] = []
         self._contacts: set[tuple[int, int]] = set()
         self._box_circles: list[tuple[float, float, float]] = []  # centre x, y, radius
-        # Visual-only scene bodies by kind ("ground", "road", "border", "centerline"),
+        # Visual-only scene bodies by part ("ground", "road", "border", "centerline"),
         # so renderers and segmentation masks can tell the layers apart.
         self.scene_bodies: dict[str, list[int]] = {}
         self.ground_extent: tuple[NDArray[np.float64], NDArray[np.float64]] = (
@@ -152,7 +152,7 @@ class World:
 
     # ------------------------------------------------------------------ scene
     def _mesh_body(
-        self, vertices: NDArray[np.float64], indices: list[int], rgba: tuple, kind: str
+        self, vertices: NDArray[np.float64], indices: list[int], rgba: tuple, part: str
     ) -> int:
         c = self.client
         verts, idx = _mesh_lists(vertices, indices)
@@ -164,7 +164,7 @@ class World:
             specularColor=(0.0, 0.0, 0.0),
         )
         body = c.createMultiBody(baseMass=0.0, baseVisualShapeIndex=shape)
-        self.scene_bodies.setdefault(kind, []).append(body)
+        self.scene_bodies.setdefault(part, []).append(body)
         return body
 
     @staticmethod
@@ -179,7 +179,7 @@ class World:
         tri[flip] = tri[flip][:, [0, 2, 1]]
         return [int(v) for v in tri.reshape(-1)]
 
-    def _strip(self, left: NDArray, right: NDArray, z: float, rgba: tuple, kind: str) -> None:
+    def _strip(self, left: NDArray, right: NDArray, z: float, rgba: tuple, part: str) -> None:
         """A triangle strip between two polylines, triangles facing up."""
         n = len(left)
         verts = np.zeros((2 * n, 3))
@@ -194,18 +194,18 @@ class World:
         # PyBullet's mesh visual shapes hold a bounded number of vertices; split long strips.
         max_pairs = 1000
         if n <= max_pairs:
-            self._mesh_body(verts, idx, rgba, kind)
+            self._mesh_body(verts, idx, rgba, part)
             return
         for start in range(0, n - 1, max_pairs - 1):
             stop = min(start + max_pairs, n)
-            self._strip(left[start:stop], right[start:stop], z, rgba, kind)
+            self._strip(left[start:stop], right[start:stop], z, rgba, part)
 
-    def _band(self, line: NDArray, half: float, z: float, rgba: tuple, kind: str) -> None:
+    def _band(self, line: NDArray, half: float, z: float, rgba: tuple, part: str) -> None:
         """A band of width 2*half centred on a polyline (a painted line)."""
         tangent = np.gradient(line, axis=0)
         tangent /= np.linalg.norm(tangent, axis=1, keepdims=True) + 1e-12
         normal = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-        self._strip(line + half * normal, line - half * normal, z, rgba, kind)
+        self._strip(line + half * normal, line - half * normal, z, rgba, part)
 
     def _build_scene(self) -> None:
         c = self.client
@@ -261,18 +261,18 @@ class World:
     def add_car(self, x: float, y: float, yaw: float, color: tuple | None = None) -> int:
         """Add a car; returns its index (0, 1, ...)."""
         c = self.client
-        spec = self.config.car
-        half = [spec.length / 2, spec.width / 2, spec.height / 2]
+        car = self.config.car
+        half = [car.length / 2, car.width / 2, car.height / 2]
         rgba = color or CAR_COLORS[len(self.car_ids) % len(CAR_COLORS)]
         col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
         vis = c.createVisualShape(
             pybullet.GEOM_BOX, halfExtents=half, rgbaColor=rgba, specularColor=(0.0, 0.0, 0.0)
         )
         body = c.createMultiBody(
-            baseMass=spec.mass,
+            baseMass=car.mass,
             baseCollisionShapeIndex=col,
             baseVisualShapeIndex=vis,
-            basePosition=[x, y, spec.height / 2],
+            basePosition=[x, y, car.height / 2],
             baseOrientation=c.getQuaternionFromEuler([0.0, 0.0, yaw]),
         )
         c.changeDynamics(
@@ -282,7 +282,7 @@ class World:
         self._parked.append(False)
         self._car_speed.append(0.0)
         self._car_steer.append(0.0)
-        self._cmd.append((0.0, spec.min_speed))
+        self._cmd.append((0.0, car.min_speed))
         self._states.append(CarState(x, y, yaw, 0.0, 0.0, 0.0, 0.0, 0.0))
         return len(self.car_ids) - 1
 
@@ -333,16 +333,16 @@ class World:
         """Teleport a car to a pose, at rest (or at `speed`), wheels straight."""
         c = self.client
         body = self.car_ids[index]
-        spec = self.config.car
+        car = self.config.car
         c.resetBasePositionAndOrientation(
-            body, [x, y, spec.height / 2], c.getQuaternionFromEuler([0.0, 0.0, yaw])
+            body, [x, y, car.height / 2], c.getQuaternionFromEuler([0.0, 0.0, yaw])
         )
         c.resetBaseVelocity(
             body, [speed * math.cos(yaw), speed * math.sin(yaw), 0.0], [0.0, 0.0, 0.0]
         )
         self._car_speed[index] = speed
         self._car_steer[index] = 0.0
-        self._cmd[index] = (0.0, max(speed, spec.min_speed))
+        self._cmd[index] = (0.0, max(speed, car.min_speed))
         self._states[index] = CarState(
             x, y, yaw, speed, 0.0, speed * math.cos(yaw), speed * math.sin(yaw), 0.0
         )
@@ -412,19 +412,19 @@ class World:
         their radii plus ``|v0_i - v0_j| T`` plus their drifts might meet; farther
         apart they cannot, and the contact solver has nothing to do.
         """
-        spec = self.config.car
+        car = self.config.car
         k = self.config.physics_substeps
         dt = self.config.physics_dt
         period = self.config.control_dt
-        max_dv = spec.max_accel * dt
-        tan_steer = math.tan(math.radians(spec.max_steering_deg)) / spec.wheelbase
-        r_car = 0.5 * math.hypot(spec.length, spec.width)
+        max_dv = car.max_accel * dt
+        tan_steer = math.tan(math.radians(car.max_steering_deg)) / car.wheelbase
+        r_car = 0.5 * math.hypot(car.length, car.width)
         states = self._states
         vel: dict[int, tuple[float, float, float]] = {}
         for i in moving:
             st = states[i]
             speed = self._car_speed[i]
-            top = min(spec.max_speed, speed + k * max_dv)
+            top = min(car.max_speed, speed + k * max_dv)
             # Sum over sub-steps m = 1..k of (m dv + speed (m - 1) omega dt) dt.
             drift = dt * (max_dv * k * (k + 1) / 2 + speed * top * tan_steer * dt * k * (k - 1) / 2)
             vel[i] = (speed * math.cos(st.yaw), speed * math.sin(st.yaw), drift)
@@ -482,16 +482,16 @@ class World:
 
     def _refresh_states(self) -> None:
         c = self.client
-        spec = self.config.car
+        car = self.config.car
         for i, body in enumerate(self.car_ids):
             pos, orn = c.getBasePositionAndOrientation(body)
             roll, pitch, yaw = c.getEulerFromQuaternion(orn)
             lin, ang = c.getBaseVelocity(body)
-            if abs(roll) > 1e-4 or abs(pitch) > 1e-4 or abs(pos[2] - spec.height / 2) > 1e-4:
+            if abs(roll) > 1e-4 or abs(pitch) > 1e-4 or abs(pos[2] - car.height / 2) > 1e-4:
                 # A collision tipped or lifted the car: put it back flat on the road.
                 c.resetBasePositionAndOrientation(
                     body,
-                    [pos[0], pos[1], spec.height / 2],
+                    [pos[0], pos[1], car.height / 2],
                     c.getQuaternionFromEuler([0.0, 0.0, yaw]),
                 )
             forward = lin[0] * math.cos(yaw) + lin[1] * math.sin(yaw)

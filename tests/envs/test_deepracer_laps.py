@@ -9,7 +9,7 @@ from racing import make_env
 from racing.drivers.pure_pursuit import pure_pursuit
 from racing.envs.race_env import RaceEnv
 from racing.experiment.config.presets import load_preset
-from racing.sim.dynamics import CarSpec
+from racing.sim.dynamics import CarConfig
 from racing.sim.track import deepracer_track_names
 from tests.paths import DEEPRACER_ROUTES as ROUTES
 
@@ -41,7 +41,7 @@ def test_pure_pursuit_laps_the_deepracer_track(name: str) -> None:
     # No faster than top speed all the way; no slower than 10 % over it plus the start
     # from standing (the time lost reaching 4 m/s at the drivetrain's rate) and one step.
     ideal = env.track.length / SPEED
-    start_loss = SPEED / (2 * CarSpec().max_accel)
+    start_loss = SPEED / (2 * CarConfig().max_accel)
     assert ideal - 1 / 15 <= info["lap_time"] <= 1.1 * ideal + start_loss + 1 / 15
 
 

@@ -20,7 +20,7 @@ from racing.envs.multicar_env import MultiCarRaceEnv
 from racing.envs.race_env import RaceEnv
 from racing.race.core import CoreConfig, RaceCore
 from racing.rewards.params import RACE_KEYS
-from racing.rewards.terms import BUILTIN_FUNCTIONS, RewardSpec, bubble_reward, safe_angle_reward
+from racing.rewards.terms import BUILTIN_FUNCTIONS, RewardConfig, bubble_reward, safe_angle_reward
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import get_track, load_track, project_track_names
 from tests.paths import DEEPRACER_ROUTES as ROUTES
@@ -277,7 +277,7 @@ def test_lane_bot_drives_three_laps_past_a_box_in_the_other_lane(track_name: str
         obstacles=ObstacleConfig(placement="explicit", positions=((50.0, "outer"),), size=size),
     )
     bot = LaneBot(LaneBotConfig(speed=1.5, lane="inner", lane_changes=False, lookahead=0.4))
-    core = RaceCore(track, cfg, [RewardSpec()], bots={0: bot})
+    core = RaceCore(track, cfg, [RewardConfig()], bots={0: bot})
     x, y, yaw = track.pose_at(np.array([0.5]), track.lane_lateral("inner", np.array([0.5])))
     core.reset(np.random.default_rng(0), poses=np.array([[x[0], y[0], yaw[0]]]))
     for _ in range(5000):
@@ -414,7 +414,7 @@ def test_weighted_terms_reproduce_the_reward_exactly() -> None:
             {a: rng.uniform(-0.3, 0.3, 2).astype(np.float32) for a in env.agents}
         )
         for a, r in rewards.items():
-            spec = env.reward_specs[env.possible_agents.index(a)]
+            spec = env.reward_configs[env.possible_agents.index(a)]
             terms = infos[a]["reward_terms"]
             assert r == sum(spec.weights.get(k, 0.0) * v for k, v in terms.items())
             assert set(RACE_KEYS) <= set(infos[a]["params"])

@@ -131,30 +131,34 @@ def evaluation_overrides(args: argparse.Namespace) -> list[str]:
     return out
 
 
-def _opponents(specs: Sequence[str]) -> list[Any]:
+def _opponents(opponents: Sequence[str]) -> list[Any]:
     from racing.experiment.config.presets import PresetError, load_preset
     from racing.experiment.runs.env_factory import make_eval_env
     from racing.experiment.runs.learner_factory import restore_learner
     from racing.experiment.runs.run_dir import find_run
 
     bots: list[Any] = []
-    for spec in specs:
-        if spec.startswith("bot:"):
-            parts = spec.split(":")
+    for opponent in opponents:
+        if opponent.startswith("bot:"):
+            parts = opponent.split(":")
             try:
                 speed = float(parts[1])
             except (IndexError, ValueError):
                 raise PresetError(
-                    f"--opponent {spec!r}: expected bot:SPEED, e.g. bot:1.5"
+                    f"--opponent {opponent!r}: expected bot:SPEED, e.g. bot:1.5"
                 ) from None
             if len(parts) > 3 or (len(parts) == 3 and parts[2] != "steady"):
-                raise PresetError(f"--opponent {spec!r}: expected bot:SPEED or bot:SPEED:steady")
+                raise PresetError(
+                    f"--opponent {opponent!r}: expected bot:SPEED or bot:SPEED:steady"
+                )
             bots.append({"speed": speed, "lane_changes": len(parts) == 2})
             continue
-        cfg_path, ckpt = find_run(spec)
+        cfg_path, ckpt = find_run(opponent)
         cfg = load_preset(cfg_path)
         if cfg["env"]["observation"] != "state":
-            raise PresetError(f"--opponent {spec}: only state-observation policies can drive a bot")
+            raise PresetError(
+                f"--opponent {opponent}: only state-observation policies can drive a bot"
+            )
         env = make_eval_env(cfg)
         try:
             learner = restore_learner(cfg, ckpt, env)
@@ -163,7 +167,7 @@ def _opponents(specs: Sequence[str]) -> list[Any]:
         agents = getattr(learner, "agents", None)
         if agents is not None:
             if len(agents) != 1:
-                raise PresetError(f"--opponent {spec}: a bot needs a one-car policy")
+                raise PresetError(f"--opponent {opponent}: a bot needs a one-car policy")
             first = agents[0]
             bots.append(
                 {

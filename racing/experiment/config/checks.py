@@ -24,7 +24,7 @@ from racing.rewards.terms import BUILTIN_FUNCTIONS
 from racing.sensing.camera_config import CameraConfig
 from racing.sensing.lidar import LidarConfig
 from racing.sensing.randomization import ImageRandomization
-from racing.sim.dynamics import CarSpec
+from racing.sim.dynamics import CarConfig
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import shipped_track_names, unknown_track_message
 
@@ -195,7 +195,7 @@ def check_config(config: dict[str, Any], path: Path, blame: Blame | None = None)
 
 
 def _check_speed_range(speed_range: Sequence[float]) -> None:
-    car = CarSpec()
+    car = CarConfig()
     lo, hi = speed_range
     if not car.min_speed <= lo < hi <= car.max_speed:
         raise PresetError(

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from racing.errors import RacingError
-from racing.rewards.terms import TERM_NAMES, make_reward_spec
+from racing.rewards.terms import TERM_NAMES, make_reward_config
 from robust_marl.algos.configs import M3DDPGConfig, MADDPGConfig, MAPPOConfig, PPOConfig
 from robust_marl.common.config_dicts import config_to_dict
 from robust_marl.errors import ConfigError
@@ -47,7 +47,7 @@ class LearnerEntry:
     name: str
     config_cls: Any
     multi_agent: bool
-    kind: str
+    class_name: str
     build: Callable[[Any, Any, int], Any]
     restore: Callable[[PathLike, Any], Any]
     warm_start: Callable[[Any, PathLike], list[str]]
@@ -152,8 +152,8 @@ def _complete_robust(fields: dict[str, Any], env: Mapping[str, Any]) -> dict[str
     if not out.get("term_names"):
         out["term_names"] = list(TERM_NAMES)
     if not out.get("nominal_weights"):
-        spec = make_reward_spec(env.get("reward"))
-        out["nominal_weights"] = {k: float(v) for k, v in spec.weights.items()}
+        reward = make_reward_config(env.get("reward"))
+        out["nominal_weights"] = {k: float(v) for k, v in reward.weights.items()}
     return out
 
 
@@ -162,7 +162,7 @@ LEARNERS: dict[str, LearnerEntry] = {
         "ppo",
         PPOConfig,
         multi_agent=False,
-        kind=LEARNER_CLASSES["ppo"][1],
+        class_name=LEARNER_CLASSES["ppo"][1],
         build=_build("ppo"),
         restore=_restore_ppo,
         warm_start=_warm_start_ppo,
@@ -172,7 +172,7 @@ LEARNERS: dict[str, LearnerEntry] = {
         "maddpg",
         MADDPGConfig,
         multi_agent=True,
-        kind=LEARNER_CLASSES["maddpg"][1],
+        class_name=LEARNER_CLASSES["maddpg"][1],
         build=_build("maddpg"),
         restore=_restore_parallel("maddpg", MADDPGConfig),
         warm_start=_warm_start_modules,
@@ -182,7 +182,7 @@ LEARNERS: dict[str, LearnerEntry] = {
         "m3ddpg",
         M3DDPGConfig,
         multi_agent=True,
-        kind=LEARNER_CLASSES["m3ddpg"][1],
+        class_name=LEARNER_CLASSES["m3ddpg"][1],
         build=_build("m3ddpg"),
         restore=_restore_parallel("m3ddpg", M3DDPGConfig),
         warm_start=_warm_start_modules,
@@ -192,7 +192,7 @@ LEARNERS: dict[str, LearnerEntry] = {
         "mappo",
         MAPPOConfig,
         multi_agent=True,
-        kind=LEARNER_CLASSES["mappo"][1],
+        class_name=LEARNER_CLASSES["mappo"][1],
         build=_build("mappo"),
         restore=_restore_parallel("mappo", MAPPOConfig),
         warm_start=_warm_start_modules,
@@ -202,7 +202,7 @@ LEARNERS: dict[str, LearnerEntry] = {
         "robust_maddpg",
         RobustMADDPGConfig,
         multi_agent=True,
-        kind=LEARNER_CLASSES["robust_maddpg"][1],
+        class_name=LEARNER_CLASSES["robust_maddpg"][1],
         build=_build("robust_maddpg"),
         restore=_restore_parallel("robust_maddpg", RobustMADDPGConfig),
         warm_start=_warm_start_modules,

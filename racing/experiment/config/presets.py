@@ -65,11 +65,11 @@ from racing.experiment.config.schema import (
     ListOf,
     PresetError,
     Scalar,
-    Spec,
     Table,
+    ValueRule,
     check_seed,
     dataclass_table,
-    spec_for_hint,
+    rule_for_hint,
     suggestion,
 )
 from racing.rewards.terms import TERM_NAMES
@@ -89,7 +89,7 @@ PRESET_ENV_OVERRIDES: dict[str, Any] = {"observation": "state", "reward": "terms
 RESOLVED_ENV_KEYS = ("track", "observation", "action_space", "speed_range", "reward",
                      "frame_stack", "max_steps", "laps")  # fmt: skip
 #: [env] keys the run builder handles itself (not env options).
-RUN_ENV_KEYS: dict[str, Spec] = {
+RUN_ENV_KEYS: dict[str, ValueRule] = {
     "object_features": Scalar(int),
     "object_features_view": Choice(("track", "camera")),
 }
@@ -125,7 +125,7 @@ DEFAULTS: dict[str, Any] = {
 
 _REWARD_WEIGHTS = Table({t: Scalar(float) for t in TERM_NAMES})
 #: The preset (TOML) form of the env options whose Python type is richer than TOML's.
-_ENV_VALUE_SPECS: dict[str, Spec] = {
+_ENV_VALUE_RULES: dict[str, ValueRule] = {
     "track": AnyOf(Scalar(str), ListOf(Scalar(str))),
     "observation": Choice(typing.get_args(ObservationKind), OBSERVATION_ALIASES),
     "action_space": AnyOf(Choice(["continuous", "discrete"]), ListOf(ListOf(Scalar(float), 2))),
@@ -144,7 +144,7 @@ _ENV_VALUE_SPECS: dict[str, Spec] = {
 ENV_SCHEMA = Table(
     {
         **{
-            f.name: _ENV_VALUE_SPECS.get(f.name) or spec_for_hint(_ENV_HINTS[f.name])
+            f.name: _ENV_VALUE_RULES.get(f.name) or rule_for_hint(_ENV_HINTS[f.name])
             for f in dataclasses.fields(MultiCarSpec)
         },
         **RUN_ENV_KEYS,
@@ -179,7 +179,7 @@ EVAL_SCHEMA = Table(
 #: (every weight stays), above 1 the first update blows the nets up; discounts and
 #: averaging rates are fractions.
 _UNIT = Bounded(Scalar(float), 0.0, 1.0)
-_LEARNER_BOUNDS: dict[str, Spec] = {
+_LEARNER_BOUNDS: dict[str, ValueRule] = {
     "gamma": _UNIT,
     "gae_lambda": _UNIT,
     "tau": _UNIT,
@@ -195,16 +195,16 @@ _LR = Bounded(Scalar(float), 0.0, 1.0, low_open=True)
 def learner_schema(name: str) -> Table:
     """``name``, ``num_envs`` and every hyper-parameter of learner ``name`` but its seed."""
     entry = LEARNERS[name]
-    fields: dict[str, Spec] = {"name": Choice(sorted(LEARNERS)), "num_envs": Scalar(int)}
+    fields: dict[str, ValueRule] = {"name": Choice(sorted(LEARNERS)), "num_envs": Scalar(int)}
     defaults = {f.name: f.default for f in dataclasses.fields(entry.config_cls)}
-    for key, spec in dataclass_table(entry.config_cls, exclude=("seed",)).fields.items():
+    for key, rule in dataclass_table(entry.config_cls, exclude=("seed",)).fields.items():
         bounded = _LEARNER_BOUNDS.get(key)
         if key == "lr" or key.endswith("_lr"):
             # A rate whose default is 0 means "another rate's" (term_critic_lr): 0 is valid.
             default = defaults.get(key)
             zero_ok = isinstance(default, int | float) and default == 0
             bounded = _UNIT if zero_ok else _LR
-        fields[key] = bounded if bounded is not None and isinstance(spec, Scalar) else spec
+        fields[key] = bounded if bounded is not None and isinstance(rule, Scalar) else rule
     return Table(fields)
 
 

@@ -1,6 +1,6 @@
 """A small typed schema for nested TOML tables, with one-line errors.
 
-A preset is checked against a tree of :class:`Spec` objects. Every problem
+A preset is checked against a tree of :class:`ValueRule` objects. Every problem
 raises :class:`PresetError` with one line that names the source (file or
 ``--set`` argument), the dotted key, and, for an unknown key or choice, the
 closest valid name (``difflib``). Specs for the option dataclasses of the
@@ -66,10 +66,10 @@ def suggestion(word: str, options: Sequence[str]) -> str:
 
 
 def describe_value(value: Any) -> str:
-    """A value's TOML kind and short repr, for error messages ("integer 3", "string 'x'")."""
-    kind = {bool: "boolean", int: "integer", float: "float", str: "string"}.get(type(value))
-    if kind is None:
-        kind = (
+    """A value's TOML type and short repr, for error messages ("integer 3", "string 'x'")."""
+    type_name = {bool: "boolean", int: "integer", float: "float", str: "string"}.get(type(value))
+    if type_name is None:
+        type_name = (
             "table"
             if isinstance(value, Mapping)
             else "array"
@@ -77,10 +77,10 @@ def describe_value(value: Any) -> str:
             else type(value).__name__
         )
     text = repr(value)
-    return f"{kind} {text if len(text) <= 40 else text[:37] + '...'}"
+    return f"{type_name} {text if len(text) <= 40 else text[:37] + '...'}"
 
 
-class Spec:
+class ValueRule:
     """Checks one value; returns it normalised (ints accepted as floats, ...)."""
 
     name = "value"
@@ -90,33 +90,37 @@ class Spec:
         raise NotImplementedError
 
     def fail(self, value: Any, key: str, source: str) -> PresetError:
-        """The error "``source``: ``key`` must be <this spec's name>, got <value>"."""
+        """The error "``source``: ``key`` must be <this rule's name>, got <value>"."""
         return PresetError(f"{source}: {key} must be {self.name}, got {describe_value(value)}")
 
 
-class Scalar(Spec):
+class Scalar(ValueRule):
     """int, float, bool or str (a bool is never an int here, an int is a valid float)."""
 
-    def __init__(self, kind: type) -> None:
-        self.kind = kind
+    def __init__(self, python_type: type) -> None:
+        self.python_type = python_type
         self.name = {int: "an integer", float: "a number", bool: "true or false", str: "a string"}[
-            kind
+            python_type
         ]
 
     def check(self, value: Any, key: str, source: str) -> Any:
-        """Accept the exact kind (bool is not an int here); ints pass as floats."""
-        if self.kind is float and isinstance(value, int | float) and not isinstance(value, bool):
+        """Accept the exact type (bool is not an int here); ints pass as floats."""
+        if (
+            self.python_type is float
+            and isinstance(value, int | float)
+            and not isinstance(value, bool)
+        ):
             if not math.isfinite(value):
                 raise PresetError(f"{source}: {key} must be a finite number, got {value}")
             return float(value)
-        if self.kind is int and isinstance(value, int) and not isinstance(value, bool):
+        if self.python_type is int and isinstance(value, int) and not isinstance(value, bool):
             return value
-        if self.kind in (bool, str) and isinstance(value, self.kind):
+        if self.python_type in (bool, str) and isinstance(value, self.python_type):
             return value
         raise self.fail(value, key, source)
 
 
-class Bounded(Spec):
+class Bounded(ValueRule):
     """A number within bounds (``low_open``: strictly above ``low``)."""
 
     def __init__(
@@ -146,7 +150,7 @@ class Bounded(Spec):
         return out
 
 
-class Choice(Spec):
+class Choice(ValueRule):
     """One of a few strings; ``aliases`` maps older names to the option they became."""
 
     def __init__(self, options: Sequence[str], aliases: Mapping[str, str] | None = None) -> None:
@@ -166,10 +170,10 @@ class Choice(Spec):
         return value
 
 
-class ListOf(Spec):
-    """An array of items of one spec, optionally of a fixed length."""
+class ListOf(ValueRule):
+    """An array of items of one rule, optionally of a fixed length."""
 
-    def __init__(self, item: Spec, length: int | None = None) -> None:
+    def __init__(self, item: ValueRule, length: int | None = None) -> None:
         self.item = item
         self.length = length
         size = f"{length} " if length is not None else ""
@@ -186,15 +190,15 @@ class ListOf(Spec):
         return [self.item.check(v, f"{key}[{i}]", source) for i, v in enumerate(value)]
 
 
-class TupleOf(Spec):
-    """A fixed-length array with one spec per position."""
+class TupleOf(ValueRule):
+    """A fixed-length array with one rule per position."""
 
-    def __init__(self, items: Sequence[Spec]) -> None:
+    def __init__(self, items: Sequence[ValueRule]) -> None:
         self.items = tuple(items)
         self.name = "an array [" + ", ".join(i.name for i in self.items) + "]"
 
     def check(self, value: Any, key: str, source: str) -> Any:
-        """Check a fixed-length array entry by entry, each against its own spec."""
+        """Check a fixed-length array entry by entry, each against its own rule."""
         if not isinstance(value, list | tuple) or len(value) != len(self.items):
             raise self.fail(value, key, source)
         return [
@@ -203,10 +207,10 @@ class TupleOf(Spec):
         ]
 
 
-class AnyOf(Spec):
-    """The first of several specs that accepts the value."""
+class AnyOf(ValueRule):
+    """The first of several rules that accepts the value."""
 
-    def __init__(self, *options: Spec) -> None:
+    def __init__(self, *options: ValueRule) -> None:
         self.options = options
         self.name = " or ".join(o.name for o in options)
 
@@ -223,17 +227,19 @@ class AnyOf(Spec):
         raise self.fail(value, key, source)
 
 
-class Table(Spec):
+class Table(ValueRule):
     """A table with known keys; an unknown key names the closest valid one."""
 
     name = "a table"
 
-    def __init__(self, fields: Mapping[str, Spec], doc: Mapping[str, str] | None = None) -> None:
+    def __init__(
+        self, fields: Mapping[str, ValueRule], doc: Mapping[str, str] | None = None
+    ) -> None:
         self.fields = dict(fields)
         self.doc = dict(doc or {})
 
     def check(self, value: Any, key: str, source: str) -> Any:
-        """Check each key against its field's spec; an unknown key errs, with a suggestion."""
+        """Check each key against its field's rule; an unknown key errs, with a suggestion."""
         if not isinstance(value, Mapping):
             raise self.fail(value, key, source)
         out: dict[str, Any] = {}
@@ -248,7 +254,7 @@ class Table(Spec):
         return out
 
 
-class AnyValue(Spec):
+class AnyValue(ValueRule):
     """Anything TOML can hold (checked later by the option's own code)."""
 
     name = "a value"
@@ -258,45 +264,45 @@ class AnyValue(Spec):
         return value
 
 
-class MapOf(Spec):
-    """A table with free keys and values of one spec."""
+class MapOf(ValueRule):
+    """A table with free keys and values of one rule."""
 
-    def __init__(self, value: Spec) -> None:
+    def __init__(self, value: ValueRule) -> None:
         self.value = value
         self.name = "a table"
 
     def check(self, value: Any, key: str, source: str) -> Any:
-        """Check every value of a table with arbitrary keys against one spec."""
+        """Check every value of a table with arbitrary keys against one rule."""
         if not isinstance(value, Mapping):
             raise self.fail(value, key, source)
         return {str(k): self.value.check(v, f"{key}.{k}", source) for k, v in value.items()}
 
 
-def spec_for_hint(hint: Any) -> Spec:
-    """The spec of a value whose Python type hint is ``hint`` (a TypeError when none fits)."""
+def rule_for_hint(hint: Any) -> ValueRule:
+    """The rule of a value whose Python type hint is ``hint`` (a TypeError when none fits)."""
     origin = typing.get_origin(hint)
     args = typing.get_args(hint)
     if hint is Any:
         return AnyValue()
     if origin in (dict, Mapping):
-        return MapOf(spec_for_hint(args[1]) if args else AnyValue())
+        return MapOf(rule_for_hint(args[1]) if args else AnyValue())
     if hint in (int, float, bool, str):
         return Scalar(hint)
     if origin is typing.Literal:
         return Choice([str(a) for a in args])
     if origin in (typing.Union, types.UnionType):
         real = [a for a in args if a is not type(None)]
-        specs = [spec_for_hint(a) for a in real]
-        return specs[0] if len(specs) == 1 else AnyOf(*specs)
+        rules = [rule_for_hint(a) for a in real]
+        return rules[0] if len(rules) == 1 else AnyOf(*rules)
     if origin in (tuple, list, Sequence):
         if (len(args) == 2 and args[1] is Ellipsis) or origin is not tuple:
-            return ListOf(spec_for_hint(args[0]))
+            return ListOf(rule_for_hint(args[0]))
         if len(set(args)) == 1:
-            return ListOf(spec_for_hint(args[0]), length=len(args))
-        return TupleOf([spec_for_hint(a) for a in args])
+            return ListOf(rule_for_hint(args[0]), length=len(args))
+        return TupleOf([rule_for_hint(a) for a in args])
     if dataclasses.is_dataclass(hint) and isinstance(hint, type):
         return dataclass_table(hint)
-    raise TypeError(f"no preset spec for type {hint!r}")
+    raise TypeError(f"no preset rule for type {hint!r}")
 
 
 def dataclass_table(cls: type, exclude: Sequence[str] = ()) -> Table:
@@ -304,7 +310,7 @@ def dataclass_table(cls: type, exclude: Sequence[str] = ()) -> Table:
     hints = typing.get_type_hints(cls)
     return Table(
         {
-            f.name: spec_for_hint(hints[f.name])
+            f.name: rule_for_hint(hints[f.name])
             for f in dataclasses.fields(cls)
             if f.name not in exclude
         }

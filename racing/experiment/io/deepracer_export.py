@@ -71,8 +71,8 @@ def _sensors(config: dict[str, Any]) -> list[str]:
     camera = env.get("camera") or {}
     sensors = ["STEREO_CAMERAS" if camera.get("stereo") else "FRONT_FACING_CAMERA"]
     if obs == "camera_lidar":
-        kind = str((env.get("lidar") or {}).get("kind", "LIDAR"))
-        sensors.append(kind if kind in LIDAR_SENSORS else "LIDAR")
+        lidar = str((env.get("lidar") or {}).get("kind", "LIDAR"))
+        sensors.append(lidar if lidar in LIDAR_SENSORS else "LIDAR")
     return sensors
 
 
@@ -82,8 +82,8 @@ def _network(config: dict[str, Any]) -> tuple[str, bool]:
 
     cnn = config["learner"].get("cnn") or {}
     keys = ("channels", "kernels", "strides")
-    for name, spec in NETWORKS.items():
-        if all(list(cnn.get(k, [])) == spec[k] for k in keys):
+    for name, layers in NETWORKS.items():
+        if all(list(cnn.get(k, [])) == layers[k] for k in keys):
             return name, True
     return "DEEP_CONVOLUTIONAL_NETWORK_SHALLOW", False
 
@@ -126,13 +126,13 @@ def export_deepracer(
         raise RacingError(f"--deepracer {folder}: is a file, not a folder")
     folder.mkdir(parents=True, exist_ok=True)
     meta = export_onnx(run, folder / "model.onnx", best=best, agent=agent)
-    kind, space = deepracer_action_space(meta)
+    action_type, space = deepracer_action_space(meta)
     metadata = {
         "action_space": space,
         "sensor": sensors,
         "neural_network": network,
         "training_algorithm": "clipped_ppo",
-        "action_space_type": kind,
+        "action_space_type": action_type,
         "version": METADATA_VERSION,
     }
     (folder / "model_metadata.json").write_text(json.dumps(metadata, indent=4) + "\n")

@@ -183,10 +183,10 @@ def _steer_speed(src: Path, where: str, steer: float, speed: float, notes: list[
 def _action_space(src: Path, meta: dict[str, Any], notes: list[str]) -> dict[str, Any]:
     """The env's action options from the metadata's action space."""
     space = meta.get("action_space")
-    kind = str(
+    action_type = str(
         meta.get("action_space_type", "discrete" if isinstance(space, list) else "continuous")
     )
-    if kind == "discrete":
+    if action_type == "discrete":
         if not isinstance(space, list) or not space:
             raise DeepRacerModelError(
                 f"{src}: action_space must be a non-empty list for 'discrete'"
@@ -203,7 +203,7 @@ def _action_space(src: Path, meta: dict[str, Any], notes: list[str]) -> dict[str
                 raise DeepRacerModelError(f"{src}: {where} needs 'steering_angle' and 'speed'")
             pairs.append([steer, _steer_speed(src, where, steer, speed, notes)])
         return {"action_space": pairs}
-    if kind == "continuous":
+    if action_type == "continuous":
         if not isinstance(space, dict):
             raise DeepRacerModelError(f"{src}: action_space must be an object for 'continuous'")
         out: dict[str, Any] = {"action_space": "continuous"}
@@ -221,7 +221,7 @@ def _action_space(src: Path, meta: dict[str, Any], notes: list[str]) -> dict[str
             _steer_speed(src, f"action_space.steering_angle.{bound}", value, 1.0, notes)
         return out
     raise DeepRacerModelError(
-        f"{src}: action_space_type = {kind!r}; expected 'discrete' or 'continuous'"
+        f"{src}: action_space_type = {action_type!r}; expected 'discrete' or 'continuous'"
     )
 
 

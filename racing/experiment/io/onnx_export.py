@@ -186,10 +186,10 @@ def export_onnx(
         module.eval()
         outputs = ["action", "command"]
     dummy = []
-    for spec in inputs:
-        shape = [1, *spec["shape"][1:]]
+    for inp in inputs:
+        shape = [1, *inp["shape"][1:]]
         dummy.append(
-            torch.zeros(shape, dtype=torch.uint8 if spec["dtype"] == "uint8" else torch.float32)
+            torch.zeros(shape, dtype=torch.uint8 if inp["dtype"] == "uint8" else torch.float32)
         )
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -462,7 +462,7 @@ class RunStart:
         shutil.rmtree(self.aside, ignore_errors=True)
         self.committed = True  # nothing left to commit or undo
 
-    def __exit__(self, kind: object, exc: object, tb: object) -> None:
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
         if exc is not None and not self.committed:
             self.undo()
 
