@@ -13,7 +13,7 @@ over the arenas? For each chosen (method, seed) job this tool
 2. runs ``race distill --teacher JOB/CKPT`` (DAgger, one camera student per car,
    the default MAPPO student) into ``OUT/<method>_s<seed>``;
 3. scores the student's best checkpoint exactly as the experiment scores its
-   state policies (:func:`robust_marl.robust.evaluation.robust_evaluate` over the
+   state policies (:func:`robust_marl.robust.robust_scores.robust_evaluate` over the
    robust preset's hull: every arena, the worst fixed arena, the exact
    state-wise worst, a trained nature; the same evaluation seeds), and writes
    ``OUT/results.json`` with the teacher's own scores beside the student's.

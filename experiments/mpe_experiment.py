@@ -28,7 +28,7 @@ Methods, all with the same hyper-parameters, env steps and updates: ``maddpg``
 (trained on the nominal reward), ``robust`` (the robust learner over the hull),
 and with ``--arena-methods`` one MADDPG per arena, trained on that arena's
 reward. Each trained policy is scored by
-:func:`robust_marl.robust.evaluation.robust_evaluate` on the same evaluation
+:func:`robust_marl.robust.robust_scores.robust_evaluate` on the same evaluation
 episodes: nominal return, each arena's return, worst arena (worst fixed
 weighting of the hull), exact state-wise worst and a trained nature; with
 ``--cross-play`` also teams mixing methods of one seed (simple_adversary: the
@@ -66,7 +66,6 @@ from experiments.reporting import (
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.mpe_terms import MPE_NOMINAL, SCENARIOS, MPETerms
 from robust_marl.common.training import train
-from robust_marl.robust.evaluation import robust_evaluate
 from robust_marl.robust.experiments import (
     MixedTeam,
     job_dir,
@@ -76,6 +75,7 @@ from robust_marl.robust.experiments import (
     write_json,
 )
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
+from robust_marl.robust.robust_scores import robust_evaluate
 from robust_marl.robust.weight_sets import WeightSet, make_weight_set
 
 ARENAS: dict[str, dict[str, dict[str, float]]] = {

@@ -13,7 +13,7 @@ updates:
 * ``robust``: the robust learner over the hull.
 
 Every trained pair of cars is scored by
-:func:`robust_marl.robust.evaluation.robust_evaluate` on the same evaluation
+:func:`robust_marl.robust.robust_scores.robust_evaluate` on the same evaluation
 episodes: its return in every arena (hull vertex), the worst fixed arena, the
 exact state-wise worst, a trained nature, completion % and collisions. With
 ``--cross-play`` also every ordered pair of methods in one race (car 0 from
@@ -62,7 +62,6 @@ from racing import make_env
 from racing.rewards.terms import TERM_NAMES
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.training import EvalCallback, MetricsLogger, train
-from robust_marl.robust.evaluation import robust_evaluate
 from robust_marl.robust.experiments import (
     MixedTeam,
     job_dir,
@@ -72,6 +71,7 @@ from robust_marl.robust.experiments import (
     write_json,
 )
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
+from robust_marl.robust.robust_scores import robust_evaluate
 from robust_marl.robust.weight_sets import make_weight_set
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -409,7 +409,7 @@ class PPO(Learner):
         ``noise`` (T, E, action dim), if given, replaces the exploration noise the
         learner's generator would draw: a Ray rollout worker gets its slice of the
         noise the learner drew, so its envs see the actions they would have seen in
-        one process (:mod:`robust_marl.algos.distributed`)."""
+        one process (:mod:`robust_marl.algos.ray_learners`)."""
         cfg = self.config
         T, E = cfg.num_steps, self.num_envs
         obs_list: list[ObsTensor] = []

@@ -167,7 +167,7 @@ class MultiAgentReplayBuffer:
     def end_segment(self) -> None:
         """Close the open episode here without ending it: the next :meth:`add` starts a
         new slot. Rollout workers send episodes in chunks that interleave in the ring
-        (:mod:`robust_marl.algos.distributed`); the last next-observation of a chunk
+        (:mod:`robust_marl.algos.ray_learners`); the last next-observation of a chunk
         then takes the extra slot an episode end takes, and stays sampled as the
         next observation of the chunk's last transition."""
         self._open = None

@@ -5,7 +5,7 @@ runs that do not ask for Ray never pay its import (about 2 s) or start-up.
 
 A :class:`WorkerPool` holds ``num_workers`` actors; each builds one object with
 ``factory(index)`` (its envs and a copy of the policy, see
-:mod:`robust_marl.algos.distributed`) and runs that object's methods, one Ray
+:mod:`robust_marl.algos.ray_learners`) and runs that object's methods, one Ray
 call per rollout or chunk, never per env step (a Ray call costs about a
 millisecond, an env step a fraction of one). An actor whose process dies is
 restarted by Ray (``max_restarts``) and the call it was running is retried on

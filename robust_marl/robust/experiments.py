@@ -27,7 +27,7 @@ import numpy as np
 from scipy import stats
 
 from robust_marl.errors import ConfigError
-from robust_marl.robust.evaluation import mean_ci95
+from robust_marl.robust.robust_scores import mean_ci95
 
 __all__ = [
     "MixedTeam",

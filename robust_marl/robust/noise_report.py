@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from robust_marl.robust.evaluation import mean_ci95
+from robust_marl.robust.robust_scores import mean_ci95
 
 __all__ = ["grid_table", "plot_curves", "plot_scores"]
 

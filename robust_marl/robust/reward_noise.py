@@ -44,9 +44,9 @@ from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.training import EvalCallback, train
 from robust_marl.common.wrappers import CLEAN_KEY, RewardNoise
 from robust_marl.errors import ConfigError
-from robust_marl.robust.evaluation import mean_ci95
 from robust_marl.robust.experiments import job_dir, paired_test
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
+from robust_marl.robust.robust_scores import mean_ci95
 
 __all__ = [
     "METHODS",

@@ -7,7 +7,7 @@ import pytest
 import torch
 
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
-from robust_marl.common.evaluation import parallel_episodes
+from robust_marl.common.episodes import parallel_episodes
 from robust_marl.common.nets import CNNSpec
 from robust_marl.common.toy_envs import DotParallelEnv, MeetAtTargetEnv
 from robust_marl.common.training import CheckpointCallback, train

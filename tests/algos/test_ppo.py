@@ -8,7 +8,7 @@ import pytest
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
-from robust_marl.common.evaluation import gym_episodes
+from robust_marl.common.episodes import gym_episodes
 from robust_marl.common.nets import CNNSpec
 from robust_marl.common.toy_envs import DotEnv, ReachTargetEnv
 from robust_marl.common.training import train

@@ -7,7 +7,7 @@ import pytest
 
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
-from robust_marl.common.evaluation import evaluator
+from robust_marl.common.episodes import evaluator
 from robust_marl.common.toy_envs import MeetAtTargetEnv, ReachTargetEnv
 from robust_marl.common.training import (
     Callback,

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
-from robust_marl.common.evaluation import gym_episodes, parallel_episodes
+from robust_marl.common.episodes import gym_episodes, parallel_episodes
 from robust_marl.common.toy_envs import DotEnv, ReachTargetEnv
 from robust_marl.common.training import train
 from robust_marl.common.wrappers import CLEAN_KEY, RewardNoise, SingleAgentParallelEnv

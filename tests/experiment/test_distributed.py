@@ -27,9 +27,9 @@ import pytest
 import torch
 
 from racing.experiment.cli.main import main
-from robust_marl.algos.distributed import RayOffPolicy, RayPPO, split_envs
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
+from robust_marl.algos.ray_learners import RayOffPolicy, RayPPO, split_envs
 from robust_marl.common.ray_rollouts import start_ray, stop_ray
 from robust_marl.common.toy_envs import MeetAtTargetEnv, ReachTargetEnv
 from robust_marl.common.training import train
@@ -239,7 +239,7 @@ def check_shutdown_leaves_no_process(cluster: Path) -> None:
 def test_runs_without_ray_never_import_it() -> None:
     code = (
         "import sys; import racing.experiment.cli.main, racing.experiment.runs.train_loop, "
-        "racing.experiment.runs.ray_launch, robust_marl.algos.distributed; "
+        "racing.experiment.runs.ray_launch, robust_marl.algos.ray_learners; "
         "sys.exit('ray' in sys.modules)"
     )
     subprocess.run([sys.executable, "-c", code], cwd=REPO, check=True)

@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from robust_marl.common.evaluation import EpisodeRecord
-from robust_marl.robust.evaluation import mean_ci95, robust_evaluate, robust_scores
+from robust_marl.common.episodes import EpisodeRecord
+from robust_marl.robust.robust_scores import mean_ci95, robust_evaluate, robust_scores
 from robust_marl.robust.weight_sets import BoxWeightSet, HullWeightSet, make_weight_set
 
 from .games import TERM_NAMES, TwoWeightingGame

@@ -188,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
     from racing.experiment.runs.learner_factory import restore_learner
     from racing.experiment.runs.run_dir import check_writable_path, find_run
     from racing.experiment.runs.safe_output import refuse_checkpoint_path
-    from robust_marl.robust.evaluation import robust_scores, robust_table, shared_terms
+    from robust_marl.robust.robust_scores import robust_scores, robust_table, shared_terms
 
     cfg_path, ckpt = find_run(args.run, best=args.best)
     overrides = evaluation_overrides(args)

@@ -35,7 +35,7 @@ from racing.errors import RacingError
 from racing.experiment.runs.safe_output import discard, partial_path, publish
 from racing.render.video import RaceVideo
 from racing.rewards.sim_trace import SimTraceWriter
-from robust_marl.common.evaluation import EpisodeRecord, play_episodes
+from robust_marl.common.episodes import EpisodeRecord, play_episodes
 
 RESET_STATUSES = ("offtrack", "crashed", "reversed", "immobilised")
 
@@ -230,7 +230,7 @@ def run_evaluation(
 ) -> EvalResult:
     """Play ``episodes`` episodes with ``policy`` (deterministic) on ``env``.
 
-    The loop is the project's one, :func:`robust_marl.common.evaluation.play_episodes`
+    The loop is the project's one, :func:`robust_marl.common.episodes.play_episodes`
     (a race runs until every car is done); the records are kept in
     ``EvalResult.records`` for the robust scores. ``term_names``: the reward terms
     recorded per step as vectors (a term an info lacks is an error);

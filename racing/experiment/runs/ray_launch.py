@@ -1,7 +1,7 @@
 """``race train --ray``: a preset's learner with its env steps on a Ray cluster.
 
 :func:`ray_learner` wraps the learner a run built (fresh, resumed or warm-started)
-in :class:`robust_marl.algos.distributed.RayPPO` or ``RayOffPolicy``; the workers
+in :class:`robust_marl.algos.ray_learners.RayPPO` or ``RayOffPolicy``; the workers
 build the preset's training envs themselves, from the resolved config (the
 functions below are pickled by reference, so every node needs this same
 checkout installed). Ray is imported only when a run asks for it.
@@ -74,7 +74,7 @@ def ray_learner(
     sink: list[dict[str, float]],
 ) -> Any:
     """``learner`` with its env steps on Ray (connect first: :func:`connect`)."""
-    from robust_marl.algos.distributed import RayOffPolicy, RayPPO
+    from robust_marl.algos.ray_learners import RayOffPolicy, RayPPO
     from robust_marl.algos.maddpg import MADDPG
     from robust_marl.algos.ppo import PPO
     from robust_marl.common.ray_rollouts import cluster_cpus

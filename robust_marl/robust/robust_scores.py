@@ -4,7 +4,7 @@
 ``act(obs, explore=False)`` (MADDPG, RobustMADDPG, ...) on a PettingZoo
 ``ParallelEnv`` whose infos carry each agent's reward terms, through the
 project's one evaluation loop
-(:func:`robust_marl.common.evaluation.play_episodes`), and
+(:func:`robust_marl.common.episodes.play_episodes`), and
 :func:`robust_scores` scores every agent's recorded episodes under several
 rewards from the agent's :class:`~robust_marl.robust.WeightSet` (``race eval``
 calls it on the episodes it plays for DeepRacer's metrics). Rewards never
@@ -38,7 +38,7 @@ import torch
 from gymnasium import spaces
 from scipy import stats
 
-from robust_marl.common.evaluation import EpisodeRecord, play_episodes
+from robust_marl.common.episodes import EpisodeRecord, play_episodes
 from robust_marl.common.nets import init_module
 from robust_marl.errors import ConfigError
 from robust_marl.robust.nature import NatureNet
@@ -122,7 +122,7 @@ def robust_scores(
     """Score recorded episodes (module docstring) for every agent of ``sets``.
 
     The records must hold term vectors over the sets' ``term_names``
-    (:func:`~robust_marl.common.evaluation.play_episodes` with ``term_names``);
+    (:func:`~robust_marl.common.episodes.play_episodes` with ``term_names``);
     a trained nature needs ``nature_records`` with centralised inputs. A box with
     more than :data:`~robust_marl.robust.weight_sets.MAX_CORNERS` corners lists
     none: its worst fixed weighting and state-wise worst are closed-form per term.

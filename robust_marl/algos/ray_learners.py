@@ -20,7 +20,7 @@ so with the same seed and ``num_envs`` the rollouts are the same as without Ray
 and so are the parameters, up to float rounding: a worker runs the network on
 its block of observations, and a matrix product over fewer rows may round
 differently (MKL takes another kernel below 4 rows), which is the only
-difference (see ``tests/algos/test_distributed.py``).
+difference (see ``tests/experiment/test_distributed.py``).
 
 **MADDPG and the robust learner** (:class:`RayOffPolicy`), asynchronous and
 off-policy: every worker holds one env and a copy of the actors and steps it

@@ -8,7 +8,7 @@ rewards, the reward terms (summed, and as vectors over ``term_names`` when
 asked), the last info, and optionally the centralised input (``env.state()``
 or all observations) a nature network needs. Every evaluation of the project
 reads these records: the training callbacks (:func:`evaluator`), the robust
-evaluation (:mod:`robust_marl.robust.evaluation`) and ``race eval``
+evaluation (:mod:`robust_marl.robust.robust_scores`) and ``race eval``
 (``racing.experiment.runs.eval_episodes``, which adds DeepRacer's metrics and a video
 through the ``on_reset`` / ``on_step`` hooks).
 
