@@ -126,3 +126,16 @@ def pose_option(value: Any, cars: int, key: str) -> NDArray[np.float64]:
     if poses.size != 3 * cars or not np.isfinite(poses).all():
         raise RacingError(f'reset options["{key}"] must be {want}, finite numbers; got {value!r}')
     return poses.reshape(cars, 3)
+
+
+def reset_poses(options: dict[str, Any] | None, cars: int) -> NDArray[np.float64] | None:
+    """The start poses a reset's ``options["poses"]`` fixes (None: the env draws them).
+
+    Both envs read the one name ``poses``; the single-car env's older ``pose`` is still
+    read, so a caller written for either name keeps working."""
+    if not options:
+        return None
+    for key in ("poses", "pose"):
+        if key in options:
+            return pose_option(options[key], cars, key)
+    return None

@@ -12,7 +12,7 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from racing.envs.actions import pose_option
+from racing.envs.actions import reset_poses
 from racing.envs.car_sensors import CarSensors, car_info, spec_observation_space
 from racing.envs.copies import RebuiltOnCopy
 from racing.envs.observations import (
@@ -175,12 +175,7 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
         core = self._require_core()
-        poses = (
-            None
-            if not options or "poses" not in options
-            else pose_option(options["poses"], core.config.num_cars, "poses")
-        )
-        core.reset(self.np_random, poses)
+        core.reset(self.np_random, reset_poses(options, core.config.num_cars))
         self.agents = list(self.possible_agents)
         self._overtakes = dict.fromkeys(self.possible_agents, 0)
         obs = {a: self._observe(i, fresh=True) for i, a in enumerate(self.possible_agents)}

@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS, pose_option
+from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS, reset_poses
 from racing.envs.car_sensors import CarSensors, car_info, spec_observation_space
 from racing.envs.copies import RebuiltOnCopy
 from racing.envs.observations import (
@@ -166,17 +166,13 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        """Start an episode; reseeds when ``seed`` is given; ``options["pose"]`` fixes the start."""
+        """Start an episode; reseeds when ``seed`` is given; ``options["poses"]`` (one
+        (x, y, yaw) row; the older name ``pose`` is read too) fixes the start."""
         super().reset(seed=seed)
         if len(self._pool) > 1:
             self._race_on(self._pool.draw(self.np_random))
         core = self._require_core()
-        poses = (
-            None
-            if not options or "pose" not in options
-            else pose_option(options["pose"], core.config.num_cars, "pose")
-        )
-        core.reset(self.np_random, poses)
+        core.reset(self.np_random, reset_poses(options, core.config.num_cars))
         self._overtakes = 0
         return self._observe(fresh=True), self._info()
 

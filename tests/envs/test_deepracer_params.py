@@ -135,7 +135,7 @@ def test_a_reward_file_may_use_shapely(tmp_path: Path) -> None:
     rewards = []
     for lateral in (0.0, 2.0):  # on the centre line; 2 m off it, beyond the border
         x, y, yaw = env.track.pose_at(np.array([1.0]), np.array([lateral]))
-        env.reset(seed=0, options={"pose": [float(x[0]), float(y[0]), float(yaw[0])]})
+        env.reset(seed=0, options={"poses": [float(x[0]), float(y[0]), float(yaw[0])]})
         _, reward, _, _, info = env.step(env.action_map.encode(0.0, 0.5))
         rewards.append(reward)
         assert info["params"]["is_offtrack"] is (lateral > 0)

@@ -31,8 +31,8 @@ def test_bad_discrete_actions_are_refused(action: object) -> None:
 @pytest.mark.parametrize("pose", ["abc", [np.nan, 0.0, 0.0], [1.0, 2.0]])
 def test_bad_reset_poses_are_refused(pose: object) -> None:
     env = RaceEnv("oval", observation="state")
-    with pytest.raises(RacingError, match=r'options\["pose"\] must be \(x, y, yaw\)') as info:
-        env.reset(options={"pose": pose})
+    with pytest.raises(RacingError, match=r'options\["poses"\] must be \(x, y, yaw\)') as info:
+        env.reset(options={"poses": pose})
     _one_line(info)
     env.close()
 

@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 import racing  # noqa: F401  (registers the envs)
 from racing.drivers.pure_pursuit import pure_pursuit
+from racing.envs import make_env
 from racing.envs.race_env import RaceEnv
 from racing.rewards.terms import RewardFunctionError
 from racing.sim.track import get_track, load_track, project_track_names
@@ -180,7 +181,7 @@ def test_progress_wraps_at_start_line_without_reward_jump() -> None:
     env = RaceEnv("oval", observation="state", max_steps=200, reward={"progress": 1.0})
     track = env.track
     x, y, yaw = track.pose_at(np.array([track.length - 1.0]))
-    env.reset(seed=0, options={"pose": [float(x[0]), float(y[0]), float(yaw[0])]})
+    env.reset(seed=0, options={"poses": [float(x[0]), float(y[0]), float(yaw[0])]})
     rewards, dists = [], []
     for _ in range(40):
         st = env.core.world.car_state(0)  # type: ignore[union-attr]
@@ -286,3 +287,20 @@ def test_steer_change_measures_the_zig_zag_and_weights_into_the_reward() -> None
     for r, terms in rewards:  # the reward is exactly the weighting of the terms
         assert r == pytest.approx(terms["progress"] - 2.0 * terms["steer_change"], abs=1e-12)
     env.close()
+
+
+def test_both_envs_take_the_reset_option_poses_and_the_old_name_pose() -> None:
+    env = RaceEnv("oval", observation="state")
+    track = env.track
+    x, y, yaw = (float(v[0]) for v in track.pose_at(np.array([3.0])))
+    for key in ("poses", "pose"):
+        env.reset(seed=0, options={key: [x, y, yaw]})
+        st = env.core.world.car_state(0)  # type: ignore[union-attr]
+        assert (st.x, st.y, st.yaw) == pytest.approx((x, y, yaw), abs=1e-6), key
+    env.close()
+    multi = make_env("multicar", track="oval", num_cars=2, observation="state")
+    rows = [[x, y, yaw], [float(v[0]) for v in track.pose_at(np.array([6.0]))]]
+    multi.reset(seed=0, options={"poses": rows})
+    got = [multi.core.world.car_state(i) for i in range(2)]  # type: ignore[attr-defined]
+    assert np.allclose([[s.x, s.y, s.yaw] for s in got], rows, atol=1e-6)
+    multi.close()

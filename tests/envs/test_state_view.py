@@ -39,7 +39,7 @@ def test_the_camera_view_is_the_same_wherever_the_car_is_on_the_map() -> None:
     views = []
     for s in (0.25 * track.length, 0.75 * track.length):
         x, y, yaw = track.pose_point(s)
-        obs, _ = env.reset(seed=0, options={"pose": [x, y, yaw]})
+        obs, _ = env.reset(seed=0, options={"poses": [x, y, yaw]})
         views.append(obs)
     np.testing.assert_allclose(views[0], views[1], atol=1e-4)
     env.close()
