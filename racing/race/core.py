@@ -50,8 +50,8 @@ class CarTracker:
     best_travelled: float = 0.0
     steps: int = 0
     progress: float = 0.0
-    lap_completed: bool = False
-    lap_time: float | None = None
+    race_finished: bool = False  # every lap of the race driven
+    race_time: float | None = None  # seconds to the finish (DeepRacer's "lap_time" metric)
     lap_times: list[float] = field(default_factory=list)  # seconds of each lap completed
     lap_progress: float = 0.0  # percent of the current lap (DeepRacer's progress)
     reset_count: int = 0  # times put back on the track (off-track penalty mode)
@@ -286,9 +286,9 @@ class RaceCore:
             tr.last_xy = (st.x, st.y)
             tr.progress = new_progress
             lap_flags[i] = self._count_laps(tr)
-            if not tr.lap_completed and tr.travelled >= tr.race_length:
-                tr.lap_completed = True
-                tr.lap_time = tr.steps * self.config.world.control_dt
+            if not tr.race_finished and tr.travelled >= tr.race_length:
+                tr.race_finished = True
+                tr.race_time = tr.steps * self.config.world.control_dt
                 lap_flags[i] = True
         order = self._order()
         overtakes = self._overtakes(self._race_order, order)
@@ -553,7 +553,7 @@ class RaceCore:
             if tr.paused:  # DeepRacer's reward while a car serves its penalty is zero
                 terms = dict.fromkeys(terms, 0.0)
             tr.events = {
-                "lap_complete": tr.lap_completed,
+                "lap_complete": tr.race_finished,
                 "offtrack": offtrack,
                 "crashed": crashed,
                 "reversed": tr.reverse_steps >= REVERSED_STEPS,
@@ -612,7 +612,7 @@ class RaceCore:
         tr = self.trackers[index]
         return {
             "completion_pct": tr.progress,
-            "lap_time": tr.lap_time,
+            "lap_time": tr.race_time,
             "offtrack_count": tr.offtrack_count,
             "crash_count": tr.crash_count,
             "position": self.race_position(index),

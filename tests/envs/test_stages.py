@@ -285,9 +285,9 @@ def test_lane_bot_drives_three_laps_past_a_box_in_the_other_lane(track_name: str
         p = core.params[0]
         assert p["all_wheels_on_track"], f"bot left the track at {p['progress']:.1f}%"
         assert not p["is_crashed"]
-        if core.trackers[0].lap_completed:
+        if core.trackers[0].race_finished:
             break
-    assert core.trackers[0].lap_completed
+    assert core.trackers[0].race_finished
     assert core.trackers[0].travelled >= 3 * track.length
     core.close()
 

@@ -7,7 +7,7 @@ from racing.experiment.runs.eval_episodes import EpisodeOutcome, EvalResult, eva
 
 def outcome(completion: float, lap: bool, position: int, num_cars: int = 3) -> EpisodeOutcome:
     return EpisodeOutcome(
-        completion_pct=completion, lap_complete=lap, lap_time=12.0 if lap else None,
+        completion_pct=completion, race_finished=lap, race_time=12.0 if lap else None,
         offtrack=0, crashes=0 if lap else 1, status="lap_complete" if lap else "crashed",
         position=position, overtakes=0, num_cars=num_cars, ret=0.0, steps=100,
     )  # fmt: skip

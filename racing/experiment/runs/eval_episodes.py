@@ -45,8 +45,8 @@ class EpisodeOutcome:
     """One agent's result in one evaluation episode."""
 
     completion_pct: float
-    lap_complete: bool
-    lap_time: float | None
+    race_finished: bool  # DeepRacer's status "lap_complete": every lap driven
+    race_time: float | None  # seconds to the finish (DeepRacer's "lap_time")
     offtrack: int
     crashes: int
     status: str
@@ -71,7 +71,7 @@ class EpisodeOutcome:
 
     @property
     def win(self) -> bool:
-        return self.lap_complete and self.position == 1
+        return self.race_finished and self.position == 1
 
 
 @dataclass
@@ -88,11 +88,11 @@ class EvalResult:
     def summary(self) -> dict[str, dict[str, Any]]:
         out: dict[str, dict[str, Any]] = {}
         for agent, eps in self.episodes.items():
-            laps = [e.lap_time for e in eps if e.lap_time is not None]
+            laps = [e.race_time for e in eps if e.race_time is not None]
             row: dict[str, Any] = {
                 "episodes": float(len(eps)),
                 "completion_pct": float(np.mean([e.completion_pct for e in eps])),
-                "laps_completed_pct": 100.0 * float(np.mean([e.lap_complete for e in eps])),
+                "laps_completed_pct": 100.0 * float(np.mean([e.race_finished for e in eps])),
                 "lap_time_s": float(np.mean(laps)) if laps else None,
                 "best_lap_time_s": float(min(laps)) if laps else None,
                 "offtrack": float(sum(e.offtrack for e in eps)),
@@ -185,8 +185,8 @@ def _outcome(
     lap_time = info.get("lap_time")
     return EpisodeOutcome(
         completion_pct=float(info["completion_pct"]),
-        lap_complete=info.get("episode_status") == "lap_complete",
-        lap_time=None if lap_time is None else float(lap_time),
+        race_finished=info.get("episode_status") == "lap_complete",
+        race_time=None if lap_time is None else float(lap_time),
         offtrack=int(info["offtrack_count"]),
         crashes=int(info["crash_count"]),
         status=str(info["episode_status"]),
