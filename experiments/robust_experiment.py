@@ -43,7 +43,6 @@ import dataclasses
 import json
 import os
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -59,8 +58,10 @@ from experiments.reporting import (
     train_minutes,
 )
 from racing import make_env
+from racing.experiment.config.learner_registry import LEARNERS, learner_class
+from racing.experiment.config.presets import load_preset
 from racing.rewards.terms import TERM_NAMES
-from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
+from robust_marl.algos.maddpg import MADDPG
 from robust_marl.common.training import EvalCallback, MetricsLogger, train
 from robust_marl.robust.experiments import (
     MixedTeam,
@@ -70,7 +71,7 @@ from robust_marl.robust.experiments import (
     summary_table,
     write_json,
 )
-from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
+from robust_marl.robust.learner import RobustMADDPG
 from robust_marl.robust.robust_scores import robust_evaluate
 from robust_marl.robust.weight_sets import make_weight_set
 
@@ -105,10 +106,10 @@ def settings_dict(s: Settings) -> dict[str, Any]:
 
 
 def read_preset() -> dict[str, Any]:
-    """The robust preset, read once when the experiment starts (every job uses this
-    snapshot, so editing the preset during the experiment cannot mix settings)."""
-    with PRESET.open("rb") as fh:
-        return tomllib.load(fh)
+    """The robust preset resolved and checked as ``race train`` reads it, once when the
+    experiment starts (every job uses this snapshot, so editing the preset during the
+    experiment cannot mix settings)."""
+    return load_preset(PRESET)
 
 
 def arenas(s: Settings) -> dict[str, dict[str, float]]:
@@ -130,22 +131,22 @@ def hull(s: Settings) -> Any:
 
 
 def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
-    opts = {k: v for k, v in s.preset["learner"].items() if k != "name"}
-    fields = {f.name for f in dataclasses.fields(MADDPGConfig)}
-    common = {k: v for k, v in opts.items() if k in fields}
-    common.update(
-        seed=seed, batch_size=s.batch_size, learning_starts=s.learning_starts,
-        actor_hidden=(s.hidden, s.hidden), critic_hidden=(s.hidden, s.hidden),
+    """The preset's learner with this run's budget; MADDPG (and each arena's) takes every
+    MADDPG setting of the robust run: the only difference is the reward model."""
+    entry = LEARNERS["robust_maddpg" if method == "robust" else "maddpg"]
+    hidden = [s.hidden, s.hidden]
+    fields = {k: v for k, v in s.preset["learner"].items() if k != "name"}
+    fields.update(
+        batch_size=s.batch_size, learning_starts=s.learning_starts,
+        actor_hidden=hidden, critic_hidden=hidden,
     )  # fmt: skip
-    if method != "robust":
-        # Every MADDPG setting of the robust run: the only difference is the reward model.
-        return MADDPG.from_env(env, MADDPGConfig(**common))
-    extra = {k: v for k, v in opts.items() if k not in fields}
-    cfg = RobustMADDPGConfig(
-        **common, **extra, term_names=TERM_NAMES, nominal_weights=env_options(s)["reward"],
-        term_critic_hidden=(s.hidden, s.hidden),
-    )  # fmt: skip
-    return RobustMADDPG.from_env(env, cfg)
+    if method == "robust":
+        fields["term_critic_hidden"] = hidden
+    else:
+        known = {f.name for f in dataclasses.fields(entry.config_cls)}
+        fields = {k: v for k, v in fields.items() if k in known}
+    learner: MADDPG = learner_class(entry.name).from_env(env, entry.make_config(fields, seed))
+    return learner
 
 
 def evaluate(
