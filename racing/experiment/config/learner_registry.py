@@ -157,6 +157,22 @@ def _complete_robust(fields: dict[str, Any], env: Mapping[str, Any]) -> dict[str
     return out
 
 
+def _parallel_entry(name: str, config_cls: Any, description: str, **extra: Any) -> LearnerEntry:
+    """The entry of a learner on the PettingZoo env: built from the env, restored from
+    its checkpoint's config, warm-started module by module."""
+    return LearnerEntry(
+        name,
+        config_cls,
+        multi_agent=True,
+        class_name=LEARNER_CLASSES[name][1],
+        build=_build(name),
+        restore=_restore_parallel(name, config_cls),
+        warm_start=_warm_start_modules,
+        description=description,
+        **extra,
+    )
+
+
 LEARNERS: dict[str, LearnerEntry] = {
     "ppo": LearnerEntry(
         "ppo",
@@ -168,45 +184,25 @@ LEARNERS: dict[str, LearnerEntry] = {
         warm_start=_warm_start_ppo,
         description="PPO (clipped, GAE) on a Gymnasium vector env: stages 0 and 1 (and 2)",
     ),
-    "maddpg": LearnerEntry(
+    "maddpg": _parallel_entry(
         "maddpg",
         MADDPGConfig,
-        multi_agent=True,
-        class_name=LEARNER_CLASSES["maddpg"][1],
-        build=_build("maddpg"),
-        restore=_restore_parallel("maddpg", MADDPGConfig),
-        warm_start=_warm_start_modules,
-        description="MADDPG (centralised critics) on the PettingZoo env: stages 2 and 3",
+        "MADDPG (centralised critics) on the PettingZoo env: stages 2 and 3",
     ),
-    "m3ddpg": LearnerEntry(
+    "m3ddpg": _parallel_entry(
         "m3ddpg",
         M3DDPGConfig,
-        multi_agent=True,
-        class_name=LEARNER_CLASSES["m3ddpg"][1],
-        build=_build("m3ddpg"),
-        restore=_restore_parallel("m3ddpg", M3DDPGConfig),
-        warm_start=_warm_start_modules,
-        description="M3DDPG: MADDPG against a one-step adversarial move of the others' actions",
+        "M3DDPG: MADDPG against a one-step adversarial move of the others' actions",
     ),
-    "mappo": LearnerEntry(
+    "mappo": _parallel_entry(
         "mappo",
         MAPPOConfig,
-        multi_agent=True,
-        class_name=LEARNER_CLASSES["mappo"][1],
-        build=_build("mappo"),
-        restore=_restore_parallel("mappo", MAPPOConfig),
-        warm_start=_warm_start_modules,
-        description="MAPPO: PPO with decentralised actors and a value net on env.state()",
+        "MAPPO: PPO with decentralised actors and a value net on env.state()",
     ),
-    "robust_maddpg": LearnerEntry(
+    "robust_maddpg": _parallel_entry(
         "robust_maddpg",
         RobustMADDPGConfig,
-        multi_agent=True,
-        class_name=LEARNER_CLASSES["robust_maddpg"][1],
-        build=_build("robust_maddpg"),
-        restore=_restore_parallel("robust_maddpg", RobustMADDPGConfig),
-        warm_start=_warm_start_modules,
-        description="robust MADDPG: nature agents pick the worst reward weighting in a set",
+        "robust MADDPG: nature agents pick the worst reward weighting in a set",
         complete=_complete_robust,
     ),
 }
