@@ -93,28 +93,31 @@ def _joint_record(learner: Any, probes: list[dict]) -> dict[str, Any]:
     }
 
 
+def _trained_joint(
+    cls: Any, env: Any, cfg: Any, steps: int, file: str, shape: tuple[int, ...], seed: int
+) -> tuple[Any, dict[str, Any]]:
+    """A PettingZoo learner trained ``steps`` env steps, saved as ``file``, and its record
+    on probe observations of ``shape`` drawn with ``seed``."""
+    learner = cls.from_env(env, cfg)
+    train(learner, env, steps)
+    learner.save(HERE / file)
+    return learner, _joint_record(learner, _joint_probes(env.possible_agents, shape, 3, seed))
+
+
 def mappo() -> dict[str, Any]:
-    env = MeetAtTargetEnv(horizon=3)
     cfg = MAPPOConfig(
         num_steps=4, update_epochs=1, num_minibatches=2, actor_hidden=(8,), critic_hidden=(8,),
         seed=5,
     )  # fmt: skip
-    learner = MAPPO.from_env(env, cfg)
-    train(learner, env, 8)
-    learner.save(HERE / "mappo.pt")
-    return _joint_record(learner, _joint_probes(env.possible_agents, (2,), 3, 12))
+    return _trained_joint(MAPPO, MeetAtTargetEnv(horizon=3), cfg, 8, "mappo.pt", (2,), 12)[1]
 
 
 def maddpg() -> dict[str, Any]:
-    env = MeetAtTargetEnv(horizon=3)
     cfg = MADDPGConfig(
         batch_size=4, buffer_size=8, learning_starts=4, actor_hidden=(8,), critic_hidden=(8,),
         seed=6,
     )  # fmt: skip
-    learner = MADDPG.from_env(env, cfg)
-    train(learner, env, 6)
-    learner.save(HERE / "maddpg.pt")
-    return _joint_record(learner, _joint_probes(env.possible_agents, (2,), 3, 13))
+    return _trained_joint(MADDPG, MeetAtTargetEnv(horizon=3), cfg, 6, "maddpg.pt", (2,), 13)[1]
 
 
 def robust() -> dict[str, Any]:
@@ -126,10 +129,7 @@ def robust() -> dict[str, Any]:
         uncertainty={"kind": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}},
         nature_hidden=(), term_critic_hidden=(8,), seed=7,
     )  # fmt: skip
-    learner = RobustMADDPG.from_env(env, cfg)
-    train(learner, env, 6)
-    learner.save(HERE / "robust_maddpg.pt")
-    rec = _joint_record(learner, _joint_probes(env.possible_agents, (1,), 3, 14))
+    learner, rec = _trained_joint(RobustMADDPG, env, cfg, 6, "robust_maddpg.pt", (1,), 14)
     rec["nature"] = [
         _tolist(learner.nature_point(a, [np.array([0.2, -0.2], np.float32)]))
         for a in learner.learning
