@@ -12,7 +12,7 @@ from gymnasium.utils import seeding
 from numpy.typing import NDArray
 from pettingzoo import ParallelEnv
 
-from racing.envs.actions import pose_option
+from racing.envs.actions import reset_poses
 from racing.envs.car_sensors import CarSensors, car_info, spec_observation_space
 from racing.envs.copies import RebuiltOnCopy
 from racing.envs.observations import (
@@ -22,7 +22,7 @@ from racing.envs.spec import MultiCarSpec, build_race
 from racing.errors import RacingError
 from racing.race.core import RaceCore
 from racing.race.view import RaceView
-from racing.rewards.terms import RewardSpec, make_reward_spec
+from racing.rewards.terms import RewardConfig, make_reward_config
 from racing.sensing.features import CAR_FEATURE_DIM, FEATURE_BOUND
 from racing.sim.track import Track
 
@@ -50,7 +50,7 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
 
     Per agent, the weighting of its reward terms (``info[agent]["reward_terms"]``),
     with the race terms ``overtake`` and ``crash`` (contacts with other cars)
-    filled; ``reward`` is one spec for all agents, or a list with one per agent.
+    filled; ``reward`` is one reward for all agents, or a list with one per agent.
     ``info[agent]["params"]`` is the DeepRacer params dict plus the race keys of
     :func:`racing.rewards.params.race_fields` (other cars' relative position, heading,
     speed, progress gap; race position).
@@ -111,16 +111,16 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
                 raise RacingError(
                     f"reward list needs one entry per car ({num_cars}), got {len(reward)}"
                 )
-            specs = [make_reward_spec(r) for r in reward]
+            rewards = [make_reward_config(r) for r in reward]
         elif isinstance(reward, str | Path) and str(reward).endswith(".py"):
             # A reward file per car: DeepRacer imports a racer's file for its one agent, so
             # module-level state (a first waypoint, a timing window) must not mix cars.
-            specs = [make_reward_spec(reward) for _ in range(num_cars)]
+            rewards = [make_reward_config(reward) for _ in range(num_cars)]
         else:
-            one = make_reward_spec(reward)
-            specs = [RewardSpec(dict(one.weights), one.function) for _ in range(num_cars)]
-        self.reward_specs = specs
-        race = build_race(opts, specs)
+            one = make_reward_config(reward)
+            rewards = [RewardConfig(dict(one.weights), one.function) for _ in range(num_cars)]
+        self.reward_configs = rewards
+        race = build_race(opts, rewards)
         self.track = race.track
         self.action_map = race.action_map
         self.core: RaceCore | None = race.core
@@ -175,12 +175,7 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
         if seed is not None:
             self.np_random, _ = seeding.np_random(seed)
         core = self._require_core()
-        poses = (
-            None
-            if not options or "poses" not in options
-            else pose_option(options["poses"], core.config.num_cars, "poses")
-        )
-        core.reset(self.np_random, poses)
+        core.reset(self.np_random, reset_poses(options, core.config.num_cars))
         self.agents = list(self.possible_agents)
         self._overtakes = dict.fromkeys(self.possible_agents, 0)
         obs = {a: self._observe(i, fresh=True) for i, a in enumerate(self.possible_agents)}

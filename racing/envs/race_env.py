@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 from numpy.typing import NDArray
 
-from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS, pose_option
+from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS, reset_poses
 from racing.envs.car_sensors import CarSensors, car_info, spec_observation_space
 from racing.envs.copies import RebuiltOnCopy
 from racing.envs.observations import (
@@ -23,7 +23,7 @@ from racing.envs.track_pool import POOL_RACES_KEPT
 from racing.errors import RacingError
 from racing.race.core import RaceCore
 from racing.race.view import RaceView
-from racing.rewards.terms import TERM_NAMES, make_reward_spec
+from racing.rewards.terms import TERM_NAMES, make_reward_config
 from racing.sensing.bullet_camera import BulletCamera
 from racing.sensing.camera_config import CameraConfig
 from racing.sim.track import Track
@@ -50,7 +50,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
     ``observation="camera"`` (default): uint8 ``(H, W, C * frame_stack)``, 160x120
     grayscale by default (see :class:`~racing.sensing.camera_config.CameraConfig`: resolution, RGB,
     stereo). ``"state"``: the privileged float32 vector of
-    :data:`~racing.sensing.features.CAR_FEATURE_NAMES`. ``"both"``: a Dict of the two.
+    :data:`~racing.sensing.features.CAR_FEATURE_NAMES`. ``"camera_state"``: a Dict of the two.
     ``"lidar"``: float32 lidar readings (:mod:`racing.sensing.lidar`, ``lidar={...}``:
     DeepRacer's 64 beams over +-150 degrees by default, or its sector outputs);
     ``"camera_lidar"``: a Dict of camera and lidar (DeepRacer's camera + LIDAR sensors).
@@ -73,7 +73,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
 
     ``obstacles``: an :class:`~racing.sim.obstacles.ObstacleConfig` (or a dict of its
     fields, or a box count): static boxes in the lanes, alternating, random or at
-    given (progress %, lane) positions. ``bots``: a list of bot specs
+    given (progress %, lane) positions. ``bots``: a list of bot descriptions
     (:class:`~racing.drivers.bots.LaneBotConfig` fields as dicts, or
     ``{"policy": callable, "observation": "state"}`` for a frozen policy): cars
     the env drives itself. Boxes and bots are DeepRacer "objects" in ``params``.
@@ -131,7 +131,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
         opts = self.spec_options
         self.observation_kind: ObservationKind = opts.observation
         self.observation_space = spec_observation_space(opts)
-        self.reward_spec = make_reward_spec(opts.reward)
+        self.reward_spec = make_reward_config(opts.reward)
         self._pool = opts.track_pool()
         race = build_race(opts, [self.reward_spec], self._pool.track(self._pool.names[0]))
         # A pool's races, built on first draw and kept (building a world and its camera
@@ -166,17 +166,13 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
-        """Start an episode; reseeds when ``seed`` is given; ``options["pose"]`` fixes the start."""
+        """Start an episode; reseeds when ``seed`` is given; ``options["poses"]`` (one
+        (x, y, yaw) row; the older name ``pose`` is read too) fixes the start."""
         super().reset(seed=seed)
         if len(self._pool) > 1:
             self._race_on(self._pool.draw(self.np_random))
         core = self._require_core()
-        poses = (
-            None
-            if not options or "pose" not in options
-            else pose_option(options["pose"], core.config.num_cars, "pose")
-        )
-        core.reset(self.np_random, poses)
+        core.reset(self.np_random, reset_poses(options, core.config.num_cars))
         self._overtakes = 0
         return self._observe(fresh=True), self._info()
 

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from racing.errors import RacingError
 from racing.race.view import Driver, RaceView
 from racing.rewards.params import SceneObject, objects_fields, race_fields, wrap_degrees
-from racing.rewards.terms import RewardSpec, call_reward_function, compute_terms
+from racing.rewards.terms import RewardConfig, call_reward_function, compute_terms
 from racing.sensing.camera_config import CameraConfig, CameraRenderer
 from racing.sensing.cameras import make_camera
 from racing.sensing.features import car_features
@@ -50,8 +50,8 @@ class CarTracker:
     best_travelled: float = 0.0
     steps: int = 0
     progress: float = 0.0
-    lap_completed: bool = False
-    lap_time: float | None = None
+    race_finished: bool = False  # every lap of the race driven
+    race_time: float | None = None  # seconds to the finish (DeepRacer's "lap_time" metric)
     lap_times: list[float] = field(default_factory=list)  # seconds of each lap completed
     lap_progress: float = 0.0  # percent of the current lap (DeepRacer's progress)
     reset_count: int = 0  # times put back on the track (off-track penalty mode)
@@ -123,12 +123,12 @@ class RaceCore:
         self,
         track: Track,
         config: CoreConfig,
-        rewards: list[RewardSpec],
+        rewards: list[RewardConfig],
         bots: dict[int, Driver] | None = None,
     ) -> None:
         if len(rewards) != config.num_cars:
             raise RacingError(
-                f"need one RewardSpec per car ({config.num_cars}), got {len(rewards)}"
+                f"need one RewardConfig per car ({config.num_cars}), got {len(rewards)}"
             )
         self.track = track
         self.config = config
@@ -286,9 +286,9 @@ class RaceCore:
             tr.last_xy = (st.x, st.y)
             tr.progress = new_progress
             lap_flags[i] = self._count_laps(tr)
-            if not tr.lap_completed and tr.travelled >= tr.race_length:
-                tr.lap_completed = True
-                tr.lap_time = tr.steps * self.config.world.control_dt
+            if not tr.race_finished and tr.travelled >= tr.race_length:
+                tr.race_finished = True
+                tr.race_time = tr.steps * self.config.world.control_dt
                 lap_flags[i] = True
         order = self._order()
         overtakes = self._overtakes(self._race_order, order)
@@ -525,13 +525,13 @@ class RaceCore:
             if tr.active and tr.steps > 0:
                 tr.offtrack_count += int(offtrack)
                 tr.crash_count += int(crashed)
-            spec = self.rewards[i]
+            reward = self.rewards[i]
             # DeepRacer judges an action after taking it, so a reward function first runs
             # at steps = 1; the pose at reset (steps = 0) is never judged.
             judged = tr.steps > 0 and not tr.paused
             fval = (
-                call_reward_function(spec.function, params)
-                if spec.function is not None and judged
+                call_reward_function(reward.function, params)
+                if reward.function is not None and judged
                 else 0.0
             )
             nearest = min(
@@ -553,7 +553,7 @@ class RaceCore:
             if tr.paused:  # DeepRacer's reward while a car serves its penalty is zero
                 terms = dict.fromkeys(terms, 0.0)
             tr.events = {
-                "lap_complete": tr.lap_completed,
+                "lap_complete": tr.race_finished,
                 "offtrack": offtrack,
                 "crashed": crashed,
                 "reversed": tr.reverse_steps >= REVERSED_STEPS,
@@ -561,7 +561,7 @@ class RaceCore:
             }
             self.params.append(params)
             self.terms.append(terms)
-            self.reward.append(spec.combine(terms))
+            self.reward.append(reward.combine(terms))
         # Evaluation resets happen after every car's params are built, so all see one world.
         resettable = self._resettable()
         for i, tr in enumerate(self.trackers):
@@ -612,7 +612,7 @@ class RaceCore:
         tr = self.trackers[index]
         return {
             "completion_pct": tr.progress,
-            "lap_time": tr.lap_time,
+            "lap_time": tr.race_time,
             "offtrack_count": tr.offtrack_count,
             "crash_count": tr.crash_count,
             "position": self.race_position(index),

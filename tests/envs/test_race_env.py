@@ -13,6 +13,7 @@ from gymnasium.utils.env_checker import check_env
 
 import racing  # noqa: F401  (registers the envs)
 from racing.drivers.pure_pursuit import pure_pursuit
+from racing.envs import make_env
 from racing.envs.race_env import RaceEnv
 from racing.rewards.terms import RewardFunctionError
 from racing.sim.track import get_track, load_track, project_track_names
@@ -28,12 +29,12 @@ SMALL_CAMERA = {"width": 64, "height": 48}
         {"observation": "state"},
         {"observation": "state", "action_space": "discrete"},
         {
-            "observation": "both",
+            "observation": "camera_state",
             "camera": {"width": 84, "height": 84, "stereo": True},
             "frame_stack": 2,
         },
     ],
-    ids=["camera", "state", "discrete", "both-stereo-stack"],
+    ids=["camera", "state", "discrete", "camera_state-stereo-stack"],
 )
 def test_check_env_passes_with_warnings_as_errors(kwargs: dict) -> None:
     env = gym.make("racing/TimeTrial-v0", track="oval", render_mode="rgb_array", **kwargs).unwrapped
@@ -52,7 +53,7 @@ def test_gymnasium_make() -> None:
 
 
 def _rollout(seed: int, steps: int) -> list:
-    env = RaceEnv("reinvent2018", observation="both", camera=SMALL_CAMERA, max_steps=steps)
+    env = RaceEnv("reinvent2018", observation="camera_state", camera=SMALL_CAMERA, max_steps=steps)
     obs, info = env.reset(seed=seed)
     out = [(obs["camera"].copy(), obs["state"].copy(), info["params"]["x"])]
     rng = np.random.default_rng(1234)
@@ -180,7 +181,7 @@ def test_progress_wraps_at_start_line_without_reward_jump() -> None:
     env = RaceEnv("oval", observation="state", max_steps=200, reward={"progress": 1.0})
     track = env.track
     x, y, yaw = track.pose_at(np.array([track.length - 1.0]))
-    env.reset(seed=0, options={"pose": [float(x[0]), float(y[0]), float(yaw[0])]})
+    env.reset(seed=0, options={"poses": [float(x[0]), float(y[0]), float(yaw[0])]})
     rewards, dists = [], []
     for _ in range(40):
         st = env.core.world.car_state(0)  # type: ignore[union-attr]
@@ -286,3 +287,20 @@ def test_steer_change_measures_the_zig_zag_and_weights_into_the_reward() -> None
     for r, terms in rewards:  # the reward is exactly the weighting of the terms
         assert r == pytest.approx(terms["progress"] - 2.0 * terms["steer_change"], abs=1e-12)
     env.close()
+
+
+def test_both_envs_take_the_reset_option_poses_and_the_old_name_pose() -> None:
+    env = RaceEnv("oval", observation="state")
+    track = env.track
+    x, y, yaw = (float(v[0]) for v in track.pose_at(np.array([3.0])))
+    for key in ("poses", "pose"):
+        env.reset(seed=0, options={key: [x, y, yaw]})
+        st = env.core.world.car_state(0)  # type: ignore[union-attr]
+        assert (st.x, st.y, st.yaw) == pytest.approx((x, y, yaw), abs=1e-6), key
+    env.close()
+    multi = make_env("multicar", track="oval", num_cars=2, observation="state")
+    rows = [[x, y, yaw], [float(v[0]) for v in track.pose_at(np.array([6.0]))]]
+    multi.reset(seed=0, options={"poses": rows})
+    got = [multi.core.world.car_state(i) for i in range(2)]  # type: ignore[attr-defined]
+    assert np.allclose([[s.x, s.y, s.yaw] for s in got], rows, atol=1e-6)
+    multi.close()

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from racing.errors import RacingError
-from racing.rewards.terms import TERM_NAMES, make_reward_spec
+from racing.rewards.terms import TERM_NAMES, make_reward_config
 from robust_marl.algos.configs import M3DDPGConfig, MADDPGConfig, MAPPOConfig, PPOConfig
 from robust_marl.common.config_dicts import config_to_dict
 from robust_marl.errors import ConfigError
@@ -47,7 +47,7 @@ class LearnerEntry:
     name: str
     config_cls: Any
     multi_agent: bool
-    kind: str
+    class_name: str
     build: Callable[[Any, Any, int], Any]
     restore: Callable[[PathLike, Any], Any]
     warm_start: Callable[[Any, PathLike], list[str]]
@@ -152,9 +152,25 @@ def _complete_robust(fields: dict[str, Any], env: Mapping[str, Any]) -> dict[str
     if not out.get("term_names"):
         out["term_names"] = list(TERM_NAMES)
     if not out.get("nominal_weights"):
-        spec = make_reward_spec(env.get("reward"))
-        out["nominal_weights"] = {k: float(v) for k, v in spec.weights.items()}
+        reward = make_reward_config(env.get("reward"))
+        out["nominal_weights"] = {k: float(v) for k, v in reward.weights.items()}
     return out
+
+
+def _parallel_entry(name: str, config_cls: Any, description: str, **extra: Any) -> LearnerEntry:
+    """The entry of a learner on the PettingZoo env: built from the env, restored from
+    its checkpoint's config, warm-started module by module."""
+    return LearnerEntry(
+        name,
+        config_cls,
+        multi_agent=True,
+        class_name=LEARNER_CLASSES[name][1],
+        build=_build(name),
+        restore=_restore_parallel(name, config_cls),
+        warm_start=_warm_start_modules,
+        description=description,
+        **extra,
+    )
 
 
 LEARNERS: dict[str, LearnerEntry] = {
@@ -162,51 +178,31 @@ LEARNERS: dict[str, LearnerEntry] = {
         "ppo",
         PPOConfig,
         multi_agent=False,
-        kind=LEARNER_CLASSES["ppo"][1],
+        class_name=LEARNER_CLASSES["ppo"][1],
         build=_build("ppo"),
         restore=_restore_ppo,
         warm_start=_warm_start_ppo,
         description="PPO (clipped, GAE) on a Gymnasium vector env: stages 0 and 1 (and 2)",
     ),
-    "maddpg": LearnerEntry(
+    "maddpg": _parallel_entry(
         "maddpg",
         MADDPGConfig,
-        multi_agent=True,
-        kind=LEARNER_CLASSES["maddpg"][1],
-        build=_build("maddpg"),
-        restore=_restore_parallel("maddpg", MADDPGConfig),
-        warm_start=_warm_start_modules,
-        description="MADDPG (centralised critics) on the PettingZoo env: stages 2 and 3",
+        "MADDPG (centralised critics) on the PettingZoo env: stages 2 and 3",
     ),
-    "m3ddpg": LearnerEntry(
+    "m3ddpg": _parallel_entry(
         "m3ddpg",
         M3DDPGConfig,
-        multi_agent=True,
-        kind=LEARNER_CLASSES["m3ddpg"][1],
-        build=_build("m3ddpg"),
-        restore=_restore_parallel("m3ddpg", M3DDPGConfig),
-        warm_start=_warm_start_modules,
-        description="M3DDPG: MADDPG against a one-step adversarial move of the others' actions",
+        "M3DDPG: MADDPG against a one-step adversarial move of the others' actions",
     ),
-    "mappo": LearnerEntry(
+    "mappo": _parallel_entry(
         "mappo",
         MAPPOConfig,
-        multi_agent=True,
-        kind=LEARNER_CLASSES["mappo"][1],
-        build=_build("mappo"),
-        restore=_restore_parallel("mappo", MAPPOConfig),
-        warm_start=_warm_start_modules,
-        description="MAPPO: PPO with decentralised actors and a value net on env.state()",
+        "MAPPO: PPO with decentralised actors and a value net on env.state()",
     ),
-    "robust_maddpg": LearnerEntry(
+    "robust_maddpg": _parallel_entry(
         "robust_maddpg",
         RobustMADDPGConfig,
-        multi_agent=True,
-        kind=LEARNER_CLASSES["robust_maddpg"][1],
-        build=_build("robust_maddpg"),
-        restore=_restore_parallel("robust_maddpg", RobustMADDPGConfig),
-        warm_start=_warm_start_modules,
-        description="robust MADDPG: nature agents pick the worst reward weighting in a set",
+        "robust MADDPG: nature agents pick the worst reward weighting in a set",
         complete=_complete_robust,
     ),
 }

@@ -35,7 +35,7 @@ from racing.errors import RacingError
 from racing.experiment.runs.safe_output import discard, partial_path, publish
 from racing.render.video import RaceVideo
 from racing.rewards.sim_trace import SimTraceWriter
-from robust_marl.common.evaluation import EpisodeRecord, play_episodes
+from robust_marl.common.episodes import EpisodeRecord, play_episodes
 
 RESET_STATUSES = ("offtrack", "crashed", "reversed", "immobilised")
 
@@ -45,8 +45,8 @@ class EpisodeOutcome:
     """One agent's result in one evaluation episode."""
 
     completion_pct: float
-    lap_complete: bool
-    lap_time: float | None
+    race_finished: bool  # DeepRacer's status "lap_complete": every lap driven
+    race_time: float | None  # seconds to the finish (DeepRacer's "lap_time")
     offtrack: int
     crashes: int
     status: str
@@ -71,7 +71,7 @@ class EpisodeOutcome:
 
     @property
     def win(self) -> bool:
-        return self.lap_complete and self.position == 1
+        return self.race_finished and self.position == 1
 
 
 @dataclass
@@ -88,11 +88,11 @@ class EvalResult:
     def summary(self) -> dict[str, dict[str, Any]]:
         out: dict[str, dict[str, Any]] = {}
         for agent, eps in self.episodes.items():
-            laps = [e.lap_time for e in eps if e.lap_time is not None]
+            laps = [e.race_time for e in eps if e.race_time is not None]
             row: dict[str, Any] = {
                 "episodes": float(len(eps)),
                 "completion_pct": float(np.mean([e.completion_pct for e in eps])),
-                "laps_completed_pct": 100.0 * float(np.mean([e.lap_complete for e in eps])),
+                "laps_completed_pct": 100.0 * float(np.mean([e.race_finished for e in eps])),
                 "lap_time_s": float(np.mean(laps)) if laps else None,
                 "best_lap_time_s": float(min(laps)) if laps else None,
                 "offtrack": float(sum(e.offtrack for e in eps)),
@@ -185,8 +185,8 @@ def _outcome(
     lap_time = info.get("lap_time")
     return EpisodeOutcome(
         completion_pct=float(info["completion_pct"]),
-        lap_complete=info.get("episode_status") == "lap_complete",
-        lap_time=None if lap_time is None else float(lap_time),
+        race_finished=info.get("episode_status") == "lap_complete",
+        race_time=None if lap_time is None else float(lap_time),
         offtrack=int(info["offtrack_count"]),
         crashes=int(info["crash_count"]),
         status=str(info["episode_status"]),
@@ -202,7 +202,7 @@ def _outcome(
 
 
 def _policy_obs(obs: Any, kind: str) -> Any:
-    """The part of a (possibly "both" / "camera_lidar") observation the policy was trained on."""
+    """The part of a (possibly "camera_state" / "camera_lidar") observation the policy was trained on."""
     if isinstance(obs, Mapping) and kind in ("camera", "state", "lidar") and kind in obs:
         return obs[kind]
     return obs
@@ -230,7 +230,7 @@ def run_evaluation(
 ) -> EvalResult:
     """Play ``episodes`` episodes with ``policy`` (deterministic) on ``env``.
 
-    The loop is the project's one, :func:`robust_marl.common.evaluation.play_episodes`
+    The loop is the project's one, :func:`robust_marl.common.episodes.play_episodes`
     (a race runs until every car is done); the records are kept in
     ``EvalResult.records`` for the robust scores. ``term_names``: the reward terms
     recorded per step as vectors (a term an info lacks is an error);
