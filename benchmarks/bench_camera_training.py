@@ -13,8 +13,9 @@ frames, 4 envs), timed in one process, one thread, the set-ups alternated over
   the student acting, batched across envs, plus its regression updates at the
   default 4 passes per sample; the teacher is an untrained state PPO, which
   costs the same);
-* ``dagger_parallel``: the same with ``[distill] parallel = true``: the sub-envs
-  step in processes of their own while this process fits (two cores).
+* ``dagger_parallel``: the same with the sub-envs stepping in processes of their
+  own (``train.env_processes``) and the fitting on two torch threads
+  (``distill.fit_threads = 2``): both cores.
 
 Each row: env samples per second of wall clock and per CPU-second of this
 process (the machine is shared: CPU time is the steadier figure), median over
@@ -73,7 +74,9 @@ def time_dagger(steps: int, parallel: bool) -> tuple[float, float, int]:
         teacher = PPO(state, venv.single_action_space, 4, PPOConfig())
         student = build_learner(LEARNERS["ppo"], config, venv)
         net = student.net
-        dcfg = DAggerConfig(iterations=1, steps_per_iteration=steps, fit_while_stepping=parallel)
+        dcfg = DAggerConfig(
+            iterations=1, steps_per_iteration=steps, fit_threads=2 if parallel else 0
+        )
         reg = Regressor(
             net.mean_action, [*net.pi_encoder.parameters(), *net.pi_head.parameters()], dcfg
         )

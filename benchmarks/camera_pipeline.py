@@ -1,4 +1,4 @@
-"""A benchmark of ``race train --preset stage1_camera``: stage 1 from the camera, from nothing.
+"""A benchmark of a camera preset's one ``race train`` (stage1_camera by default), from nothing.
 
 The preset is the whole pipeline (state teacher with a validated early stop,
 DAgger camera student, random-start evaluation: racing/experiment/distill/pipeline.py);
@@ -9,11 +9,12 @@ grow with the load) with the load average around it; prints one JSON object
 (also written to ``OUT/pipeline_bench.json``) with each run's phases from its
 run.json::
 
-    race train --preset stage1_camera --out OUT/seedS --seed S
+    race train --preset PRESET --out OUT/seedS --seed S
     race eval OUT/seedS --episodes 60 --random-start --seed 30000
     race eval OUT/seedS --episodes 60 --random-start --seed 30000 --set env.camera.renderer=tiny
 
     .venv/bin/python -m benchmarks.camera_pipeline --out runs/s1cam_bench --seeds 0 1 2
+    .venv/bin/python -m benchmarks.camera_pipeline --preset stage2_camera --episodes 20 --out runs/s2cam_bench
 """
 
 from __future__ import annotations
@@ -53,6 +54,7 @@ def run(cmd: list[str], stdout: Path | None = None) -> dict[str, Any]:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--preset", default="stage1_camera", help="the camera preset to time")
     parser.add_argument("--out", type=Path, default=Path("runs/s1cam_bench"))
     parser.add_argument("--seeds", type=int, nargs="+", default=[0])
     parser.add_argument("--episodes", type=int, default=60)
@@ -68,7 +70,7 @@ def main() -> None:
     runs: dict[str, Any] = {}
     for seed in args.seeds:
         run_dir = out / f"seed{seed}"
-        train = run([*race, "train", "--preset", "stage1_camera", "--out", str(run_dir),
+        train = run([*race, "train", "--preset", args.preset, "--out", str(run_dir),
                      "--seed", str(seed), "--no-progress", "--overwrite", *sets],
                     out / f"seed{seed}_train.log")  # fmt: skip
         eval_json = out / f"seed{seed}_eval.json"

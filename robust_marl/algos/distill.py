@@ -67,14 +67,11 @@ class DAggerConfig:
     lr: float = 1e-3
     max_grad_norm: float = 1.0
     seed: int = 0
-    #: Fit while the envs step instead of after each round: each step's share of the
-    #: round's updates (``updates_per_sample`` passes over the new rows) runs between
-    #: ``step_async`` and ``step_wait`` of a vector env whose sub-envs step in other
-    #: processes, so fitting and env stepping use two cores. The number of updates per
-    #: step is fixed by the config, so a seed gives one result whether the sub-envs
-    #: step in processes or in this one; it is not the after-the-round result (the
-    #: student changes within a round).
-    fit_while_stepping: bool = False
+    #: Torch threads for the fitting after each round (0: leave the process's setting).
+    #: Env steps and the per-step forward passes are small and fastest on one thread;
+    #: the round's regression is where a second core pays (with the sub-envs in
+    #: processes of their own, they sit idle while the student fits).
+    fit_threads: int = 0
 
     def __post_init__(self) -> None:
         for name in ("iterations", "steps_per_iteration", "batch_size"):
@@ -82,6 +79,8 @@ class DAggerConfig:
                 raise ConfigError(f"DAggerConfig.{name} must be >= 1, got {getattr(self, name)}")
         if not 0.0 <= self.beta0 <= 1.0 or not 0.0 <= self.beta_decay <= 1.0:
             raise ConfigError("DAggerConfig: beta0 and beta_decay must lie in [0, 1]")
+        if self.fit_threads < 0:
+            raise ConfigError(f"DAggerConfig.fit_threads must be >= 0, got {self.fit_threads}")
         if self.updates_per_sample <= 0 or self.lr <= 0:
             raise ConfigError("DAggerConfig: updates_per_sample and lr must be > 0")
 
@@ -235,6 +234,16 @@ class Regressor:
 
     def fit(self, data: FrameDataset, updates: int) -> float:
         """``updates`` Adam steps on minibatches drawn from all of ``data``; mean loss."""
+        if self.cfg.fit_threads < 1:
+            return self._fit(data, updates)
+        before = torch.get_num_threads()
+        torch.set_num_threads(self.cfg.fit_threads)
+        try:
+            return self._fit(data, updates)
+        finally:
+            torch.set_num_threads(before)
+
+    def _fit(self, data: FrameDataset, updates: int) -> float:
         losses = []
         for _ in range(updates):
             rows = self.rng.integers(0, len(data), size=min(self.cfg.batch_size, len(data)))
@@ -322,7 +331,6 @@ def dagger(
         beta = cfg.beta(it)
         taught = samples = 0
         gaps = []
-        fitted = _FitSchedule(cfg)
         for _ in range(steps):
             labels = np.clip(np.asarray(teacher(obs), dtype=np.float32), -1.0, 1.0)
             own = regressor.predict(obs[student_key], everyone)
@@ -332,22 +340,11 @@ def dagger(
             use_teacher = rng.random(num) < beta
             taught += int(use_teacher[live].sum())
             samples += len(live)
-            act = scaler.to_env(np.where(use_teacher[:, None], labels, own))
-            if cfg.fit_while_stepping and hasattr(env, "step_async"):
-                env.step_async(act)
-                fitted.fit(regressor, data, len(live))  # while the sub-envs step
-                obs, _, _, _, info = env.step_wait()
-            elif cfg.fit_while_stepping:  # the same updates, one core
-                fitted.fit(regressor, data, len(live))
-                obs, _, _, _, info = env.step(act)
-            else:
-                obs, _, _, _, info = env.step(act)
+            act = np.where(use_teacher[:, None], labels, own)
+            obs, _, _, _, info = env.step(scaler.to_env(act))
             active = _active(info, num)
-        if cfg.fit_while_stepping:
-            loss = fitted.mean_loss()
-        else:
-            updates = max(1, round(cfg.updates_per_sample * samples / cfg.batch_size))
-            loss = regressor.fit(data, updates) if len(data) else float("nan")
+        updates = max(1, round(cfg.updates_per_sample * samples / cfg.batch_size))
+        loss = regressor.fit(data, updates) if len(data) else float("nan")
         if on_round is not None:
             on_round(
                 RoundReport(
@@ -364,28 +361,6 @@ def dagger(
                 )
             )
     return data
-
-
-class _FitSchedule:
-    """A round's updates spread over its steps: each step adds ``updates_per_sample *
-    rows / batch_size`` to a running count and runs its whole part (so the updates of a
-    round add up to what fitting after the round would run, up to rounding)."""
-
-    def __init__(self, cfg: DAggerConfig) -> None:
-        self.cfg = cfg
-        self.due = 0.0
-        self.losses: list[tuple[float, int]] = []
-
-    def fit(self, regressor: Regressor, data: FrameDataset, rows: int) -> None:
-        self.due += self.cfg.updates_per_sample * rows / self.cfg.batch_size
-        n = int(self.due)
-        if n and len(data):
-            self.due -= n
-            self.losses.append((regressor.fit(data, n), n))
-
-    def mean_loss(self) -> float:
-        total = sum(n for _, n in self.losses)
-        return sum(x * n for x, n in self.losses) / total if total else float("nan")
 
 
 def _active(info: Mapping[str, Any], num: int) -> NDArray[np.bool_]:

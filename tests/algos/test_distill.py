@@ -130,7 +130,7 @@ def test_dagger_student_reaches_the_teachers_action_on_held_out_states() -> None
     env.close()
 
 
-def _fit_while_stepping(asynchronous: bool) -> tuple[list[torch.Tensor], FrameDataset, float]:
+def _distil(asynchronous: bool) -> tuple[list[torch.Tensor], FrameDataset, float]:
     torch.manual_seed(0)
     env = make_vector_env([SlideEnv] * 2, asynchronous=asynchronous)
     cfg = PPOConfig(
@@ -138,27 +138,25 @@ def _fit_while_stepping(asynchronous: bool) -> tuple[list[torch.Tensor], FrameDa
     )
     net = PPO.from_env(env, cfg).net
     params = [*net.pi_encoder.parameters(), *net.pi_head.parameters()]
-    dcfg = DAggerConfig(
-        iterations=3, steps_per_iteration=384, batch_size=64, lr=3e-3, fit_while_stepping=True
-    )
+    dcfg = DAggerConfig(iterations=3, steps_per_iteration=384, batch_size=64, lr=3e-3,
+                        fit_threads=2)  # fmt: skip
     regressor = Regressor(net.mean_action, params, dcfg)
     held = SlideEnv()
     x = np.stack([held.reset(seed=10_000 + i)[0]["camera"] for i in range(20)])
     y = -np.array([[held.reset(seed=10_000 + i)[0]["state"][0]] for i in range(20)], np.float32)
     before = regressor.mean_error(x, y)
-    reports: list[Any] = []
-    data = dagger(env, "camera", teacher, regressor, dcfg, reports.append, frame_stack=2)
+    threads = torch.get_num_threads()
+    data = dagger(env, "camera", teacher, regressor, dcfg, frame_stack=2)
     env.close()
-    assert all(np.isfinite(r.loss) for r in reports)
+    assert torch.get_num_threads() == threads  # the fitting's threads are given back
     assert before > 0.3, before
     return [p.detach().clone() for p in params], data, regressor.mean_error(x, y)
 
 
-def test_fitting_while_envs_step_in_processes_gives_the_one_process_result() -> None:
-    """The updates run between step_async and step_wait; their number per step is set
-    by the config, so subprocess envs change the speed, not the student."""
-    params_sync, data_sync, err_sync = _fit_while_stepping(asynchronous=False)
-    params_async, data_async, err_async = _fit_while_stepping(asynchronous=True)
+def test_sub_envs_in_processes_give_the_one_process_student() -> None:
+    """Sub-envs stepping in processes of their own change the speed, not the student."""
+    params_sync, data_sync, err_sync = _distil(asynchronous=False)
+    params_async, data_async, err_async = _distil(asynchronous=True)
     assert all(torch.equal(a, b) for a, b in zip(params_sync, params_async, strict=True))
     rows = np.arange(len(data_sync))
     assert np.array_equal(data_sync.observations(rows), data_async.observations(rows))

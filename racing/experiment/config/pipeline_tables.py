@@ -20,7 +20,7 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
     iterations = 8
     updates_per_sample = 16.0
     batch_size = 128
-    parallel = false                  # true: envs in subprocesses, fitting while they step
+    fit_threads = 0                   # torch threads of the fitting (0: the process's)
 
 The validation seed must differ from ``eval.seed``: the pipeline's final
 evaluation then scores episodes that chose nothing.
@@ -52,7 +52,7 @@ DISTILL_DEFAULTS: dict[str, Any] = {
     "updates_per_sample": 16.0,
     "batch_size": 128,
     "lr": 1e-3,
-    "parallel": False,
+    "fit_threads": 0,
 }
 _POS = Bounded(Scalar(int), 1)
 _UNIT = Bounded(Scalar(float), 0.0, 1.0)
@@ -78,7 +78,7 @@ DISTILL_SCHEMA = Table(
         "updates_per_sample": Bounded(Scalar(float), 0.0, low_open=True),
         "batch_size": _POS,
         "lr": Bounded(Scalar(float), 0.0, 1.0, low_open=True),
-        "parallel": Scalar(bool),
+        "fit_threads": Bounded(Scalar(int), 0, 64),
     }
 )
 

@@ -108,7 +108,7 @@ def dagger_config(config: Mapping[str, Any]) -> DAggerConfig:
         batch_size=int(d["batch_size"]),
         lr=float(d["lr"]),
         seed=int(config["seed"]),
-        fit_while_stepping=bool(d["parallel"]),
+        fit_threads=int(d["fit_threads"]),
     )
 
 

@@ -39,8 +39,8 @@ def make_distill_env(
 ) -> Any:  # fmt: skip
     """The student's race as a vector env of observation "camera_state": the camera for
     the student, the state vector (+ the teacher's box features) for the teacher.
-    ``processes``: each sub-env steps in a process of its own (DAgger then fits
-    while they step), its finished episodes reaching ``sink`` through the infos."""
+    ``processes`` (the student's ``train.env_processes``): each sub-env steps in a
+    process of its own, its finished episodes reaching ``sink`` through the infos."""
     stage, opts = env_spec(student)
     opts["observation"] = "camera_state"
 
@@ -107,9 +107,8 @@ def single_car_setup(
 ) -> DistillSetup:
     """A PPO camera student of a single-car PPO teacher."""
     t_k = int(t_config["env"].get("object_features", 0))
-    venv = make_distill_env(
-        config, t_k, episodes, object_features_view(t_config), dcfg.fit_while_stepping
-    )
+    processes = bool(config["train"].get("env_processes"))
+    venv = make_distill_env(config, t_k, episodes, object_features_view(t_config), processes)
     eval_env = make_eval_env(config, training=True)
     state_space = venv.single_observation_space.spaces["state"]
     teacher = LEARNERS["ppo"].restore(t_ckpt, (state_space, venv.single_action_space))
