@@ -13,9 +13,10 @@ frames, 4 envs), timed in one process, one thread, the set-ups alternated over
   the student acting, batched across envs, plus its regression updates at the
   default 4 passes per sample; the teacher is an untrained state PPO, which
   costs the same);
-* ``dagger_parallel``: the same with the sub-envs stepping in processes of their
-  own (``train.env_processes``) and the fitting on two torch threads
-  (``distill.fit_threads = 2``): both cores.
+* ``dagger_fit_threads``: the same, the fitting on two torch threads
+  (``distill.fit_threads = 2``);
+* ``dagger_env_processes``: the same, the sub-envs also stepping in processes of
+  their own (``train.env_processes = true``): both cores all the time.
 
 Each row: env samples per second of wall clock and per CPU-second of this
 process (the machine is shared: CPU time is the steadier figure), median over
@@ -66,17 +67,15 @@ def time_ppo(kind: str, steps: int) -> tuple[float, float, int]:
         env.close()
 
 
-def time_dagger(steps: int, parallel: bool) -> tuple[float, float, int]:
+def time_dagger(steps: int, fit_threads: int, processes: bool) -> tuple[float, float, int]:
     config = load_preset("stage1_camera_ppo")
-    venv = make_distill_env(config, 2, [], processes=parallel)
+    venv = make_distill_env(config, 2, [], processes=processes)
     try:
         state = venv.single_observation_space.spaces["state"]
         teacher = PPO(state, venv.single_action_space, 4, PPOConfig())
         student = build_learner(LEARNERS["ppo"], config, venv)
         net = student.net
-        dcfg = DAggerConfig(
-            iterations=1, steps_per_iteration=steps, fit_threads=2 if parallel else 0
-        )
+        dcfg = DAggerConfig(iterations=1, steps_per_iteration=steps, fit_threads=fit_threads)
         reg = Regressor(
             net.mean_action, [*net.pi_encoder.parameters(), *net.pi_head.parameters()], dcfg
         )
@@ -99,14 +98,16 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
-    kinds = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_parallel")
+    kinds = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
+             "dagger_env_processes")  # fmt: skip
     walls: dict[str, list[float]] = {k: [] for k in kinds}
     cpus: dict[str, list[float]] = {k: [] for k in kinds}
     loads = [os.getloadavg()[0]]
     for _ in range(args.repeats):
         for kind in kinds:
             if kind.startswith("dagger"):
-                wall, cpu, n = time_dagger(args.steps, parallel=kind == "dagger_parallel")
+                threads = 0 if kind == "dagger" else 2
+                wall, cpu, n = time_dagger(args.steps, threads, kind == "dagger_env_processes")
             else:
                 wall, cpu, n = time_ppo(kind, args.steps)
             walls[kind].append(n / wall)

@@ -86,11 +86,11 @@ def main() -> None:
         record = json.loads((run_dir / "run.json").read_text())
         runs[str(seed)] = {
             "train": train,
-            "phases": record["phases"],
+            "phases": record.get("phases", {}),  # a pipeline preset's teacher / student / eval
             "eval": ev,
-            "eval_summary": json.loads(eval_json.read_text())["summary"]["car_0"],
+            "eval_summary": json.loads(eval_json.read_text())["summary"],  # one entry per car
             "eval_tiny": ev_tiny,
-            "eval_tiny_summary": json.loads(tiny_json.read_text())["summary"]["car_0"],
+            "eval_tiny_summary": json.loads(tiny_json.read_text())["summary"],
         }
     text = json.dumps({"runs": runs}, indent=2)
     (out / "pipeline_bench.json").write_text(text + "\n")
