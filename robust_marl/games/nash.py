@@ -38,12 +38,12 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from scipy.optimize import linprog
 
-from robust_marl.errors import require_extra
+from robust_marl.games import gambit_api
 from robust_marl.games.equilibria import SelectedReading, dedupe_equilibria
 from robust_marl.games.matrix_game import (
     FloatArray,
@@ -51,9 +51,6 @@ from robust_marl.games.matrix_game import (
     Profile,
     values_and_gap,
 )
-
-if TYPE_CHECKING:
-    import pygambit as gbt
 
 __all__ = [
     "Equilibrium",
@@ -161,33 +158,18 @@ def _polish_bimatrix(
     return x, y
 
 
-def gambit() -> Any:
-    """The pygambit module (the ``games`` extra), imported on first use: a core install
-    has no Gambit, and only the solvers that call it need it."""
-    return require_extra("pygambit", "games", "the Gambit-based equilibrium solvers")
-
-
-def _gambit_game(game: MatrixGame, rational: bool = False) -> gbt.Game:
-    gbt = gambit()
+def _gambit_game(game: MatrixGame, rational: bool = False) -> Any:
     if rational:
-        arrays = [np.vectorize(Fraction, otypes=[object])(p) for p in game.payoffs]
-        return gbt.Game.from_arrays(*arrays)
-    return gbt.Game.from_arrays(*game.payoffs)
-
-
-def _from_gambit(
-    game: MatrixGame, g: gbt.Game, result: gbt.nash.NashComputationResult
-) -> list[list[FloatArray]]:
-    out = []
-    for eq in result.equilibria:
-        out.append([np.array([float(eq[s]) for s in player.strategies]) for player in g.players])
-    return out
+        return gambit_api.game_from_arrays(
+            *[np.vectorize(Fraction, otypes=[object])(p) for p in game.payoffs]
+        )
+    return gambit_api.game_from_arrays(*game.payoffs)
 
 
 def _gambit_candidates(
     game: MatrixGame, method: str, rational: bool = False
 ) -> list[list[FloatArray]]:
-    gbt = gambit()
+    gbt = gambit_api.gambit()
     g = _gambit_game(game, rational)
     if method == "enummixed":
         res = gbt.nash.enummixed_solve(g, rational=rational)
@@ -197,7 +179,7 @@ def _gambit_candidates(
         res = gbt.nash.logit_solve(g, maxregret=1e-12)
     else:  # pragma: no cover - internal misuse
         raise ValueError(f"not a Gambit method: {method}")
-    cands = _from_gambit(game, g, res)
+    cands = [gambit_api.profile_arrays(g, eq) for eq in gambit_api.equilibria(res)]
     if game.n_players == 2 and method != "logit":
         cands = [list(_polish_bimatrix(game, c[0], c[1])) for c in cands]
     return cands

@@ -39,13 +39,13 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator, Sequence
 from itertools import combinations, product
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from robust_marl.games import gambit_api
 from robust_marl.games.equilibria import dedupe_equilibria
 from robust_marl.games.matrix_game import FloatArray, deviation_payoffs
-from robust_marl.games.nash import Selection, gambit, select_equilibrium
+from robust_marl.games.nash import Selection, select_equilibrium
 from robust_marl.games.payoff_sets import BallSet, BoxSet, HullSet
 from robust_marl.games.robust_game import (
     RobustEquilibrium,
@@ -66,9 +66,6 @@ from robust_marl.games.support_system import (
     support_start,
     unpack_supports,
 )
-
-if TYPE_CHECKING:
-    import pygambit as gbt
 
 __all__ = ["pure_robust_equilibria", "solve_robust_nash_n_player"]
 
@@ -130,29 +127,32 @@ def _nature_game_starts(
         idx: list[slice | None] = [None] * n
         idx[i] = slice(None)
         payoffs.append(np.broadcast_to(moved[(..., *idx)], full))
-    gbt = gambit()
-    g = gbt.Game.from_arrays(*[np.array(p) for p in payoffs], *[-np.array(p) for p in payoffs])
+    gbt = gambit_api.gambit()
+    g = gambit_api.game_from_arrays(
+        *[np.array(p) for p in payoffs], *[-np.array(p) for p in payoffs]
+    )
     for name, solve in (
         ("nature_game_ipa", gbt.nash.ipa_solve),
         ("nature_game_logit", lambda gg: gbt.nash.logit_solve(gg, maxregret=_START_REGRET)),
     ):
-        strat = _profile(g, solve(g).equilibria[0])
-        yield name, strat[:n], strat[n:]
+        for eq in gambit_api.equilibria(solve(g))[:1]:
+            strat = gambit_api.profile_arrays(g, eq)
+            yield name, strat[:n], strat[n:]
 
 
-def _profile(g: gbt.Game, eq: gbt.MixedStrategyProfile) -> list[FloatArray]:
-    return [np.array([float(eq[s]) for s in pl.strategies]) for pl in g.players]
-
-
-def _logit_start(payoffs: Sequence[FloatArray]) -> list[FloatArray]:
+def _logit_starts(
+    name: str, payoffs: Sequence[FloatArray]
+) -> Iterator[tuple[str, list[FloatArray], None]]:
     """One approximate Nash equilibrium by Gambit's logit tracing, to a loose regret.
 
     A start only: the refinement polishes it, and tracing to a tight regret
-    costs far more (minutes on some 3-player games at 1e-12).
+    costs far more (minutes on some 3-player games at 1e-12). Nothing when the
+    tracing reports no equilibrium.
     """
-    gbt = gambit()
-    g = gbt.Game.from_arrays(*payoffs)
-    return _profile(g, gbt.nash.logit_solve(g, maxregret=_START_REGRET).equilibria[0])
+    gbt = gambit_api.gambit()
+    g = gambit_api.game_from_arrays(*payoffs)
+    for eq in gambit_api.equilibria(gbt.nash.logit_solve(g, maxregret=_START_REGRET))[:1]:
+        yield name, gambit_api.profile_arrays(g, eq), None
 
 
 def _refine(
@@ -354,9 +354,8 @@ def _start_profiles(
     game: RobustMatrixGame, finite: bool
 ) -> Iterator[tuple[str, list[FloatArray], list[FloatArray] | None]]:
     """Starts for the refinement, cheapest first: (name, agents' strategies, natures' or None)."""
-    yield "nominal_logit", _logit_start(game.nominal.payoffs), None
-    centroid = centroid_payoffs(game)
-    yield "centroid_logit", _logit_start(centroid), None
+    yield from _logit_starts("nominal_logit", game.nominal.payoffs)
+    yield from _logit_starts("centroid_logit", centroid_payoffs(game))
     if finite:
         yield from _nature_game_starts(game)
 

@@ -43,13 +43,13 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from itertools import combinations, product
-from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
 
+from robust_marl.games import gambit_api
 from robust_marl.games.matrix_game import FloatArray, MatrixGame
-from robust_marl.games.nash import Selection, gambit, select_equilibrium, solve_nash
+from robust_marl.games.nash import Selection, select_equilibrium, solve_nash
 from robust_marl.games.payoff_sets import BallSet, BoxSet, HullSet, UncertaintySet
 from robust_marl.games.robust_game import (
     RobustEquilibrium,
@@ -72,9 +72,6 @@ from robust_marl.games.support_system import (
     support_start,
     unpack_supports,
 )
-
-if TYPE_CHECKING:
-    pass
 
 __all__ = ["follow_robust_equilibrium", "solve_robust_nash"]
 
@@ -412,14 +409,10 @@ def _nature_game_candidates(game: RobustMatrixGame) -> list[list[FloatArray]]:
     ka, kb = a.shape[0], b.shape[0]
     p1 = np.broadcast_to(np.transpose(a, (1, 2, 0))[:, :, :, None], (*game.shape, ka, kb))
     p2 = np.broadcast_to(np.transpose(b, (1, 2, 0))[:, :, None, :], (*game.shape, ka, kb))
-    gbt = gambit()
-    g = gbt.Game.from_arrays(np.array(p1), np.array(p2), -np.array(p1), -np.array(p2))
+    gbt = gambit_api.gambit()
+    g = gambit_api.game_from_arrays(np.array(p1), np.array(p2), -np.array(p1), -np.array(p2))
     res = gbt.nash.logit_solve(g, maxregret=1e-10)
-    out = []
-    players = list(g.players)
-    for eq in res.equilibria:
-        out.append([np.array([float(eq[s]) for s in pl.strategies]) for pl in players[:2]])
-    return out
+    return [gambit_api.profile_arrays(g, eq)[:2] for eq in gambit_api.equilibria(res)]
 
 
 def solve_robust_nash(
