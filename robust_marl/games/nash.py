@@ -172,14 +172,14 @@ def _gambit_candidates(
     gbt = gambit_api.gambit()
     g = _gambit_game(game, rational)
     if method == "enummixed":
-        res = gbt.nash.enummixed_solve(g, rational=rational)
+        found = gambit_api.equilibria(gbt.nash.enummixed_solve(g, rational=rational))
     elif method == "lcp":
-        res = gbt.nash.lcp_solve(g, rational=rational)
+        found = gambit_api.equilibria(gbt.nash.lcp_solve(g, rational=rational))
     elif method == "logit":
-        res = gbt.nash.logit_solve(g, maxregret=1e-12)
+        found = gambit_api.logit_equilibria(g, maxregret=1e-12)
     else:  # pragma: no cover - internal misuse
         raise ValueError(f"not a Gambit method: {method}")
-    cands = [gambit_api.profile_arrays(g, eq) for eq in gambit_api.equilibria(res)]
+    cands = [gambit_api.profile_arrays(g, eq) for eq in found]
     if game.n_players == 2 and method != "logit":
         cands = [list(_polish_bimatrix(game, c[0], c[1])) for c in cands]
     return cands

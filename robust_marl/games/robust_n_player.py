@@ -132,10 +132,10 @@ def _nature_game_starts(
         *[np.array(p) for p in payoffs], *[-np.array(p) for p in payoffs]
     )
     for name, solve in (
-        ("nature_game_ipa", gbt.nash.ipa_solve),
-        ("nature_game_logit", lambda gg: gbt.nash.logit_solve(gg, maxregret=_START_REGRET)),
+        ("nature_game_ipa", lambda gg: gambit_api.equilibria(gbt.nash.ipa_solve(gg))),
+        ("nature_game_logit", lambda gg: gambit_api.logit_equilibria(gg, _START_REGRET)),
     ):
-        for eq in gambit_api.equilibria(solve(g))[:1]:
+        for eq in solve(g)[:1]:
             strat = gambit_api.profile_arrays(g, eq)
             yield name, strat[:n], strat[n:]
 
@@ -146,12 +146,10 @@ def _logit_starts(
     """One approximate Nash equilibrium by Gambit's logit tracing, to a loose regret.
 
     A start only: the refinement polishes it, and tracing to a tight regret
-    costs far more (minutes on some 3-player games at 1e-12). Nothing when the
-    tracing reports no equilibrium.
+    costs far more (minutes on some 3-player games at 1e-12).
     """
-    gbt = gambit_api.gambit()
     g = gambit_api.game_from_arrays(*payoffs)
-    for eq in gambit_api.equilibria(gbt.nash.logit_solve(g, maxregret=_START_REGRET))[:1]:
+    for eq in gambit_api.logit_equilibria(g, _START_REGRET)[:1]:
         yield name, gambit_api.profile_arrays(g, eq), None
 
 

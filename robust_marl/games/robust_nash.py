@@ -409,10 +409,11 @@ def _nature_game_candidates(game: RobustMatrixGame) -> list[list[FloatArray]]:
     ka, kb = a.shape[0], b.shape[0]
     p1 = np.broadcast_to(np.transpose(a, (1, 2, 0))[:, :, :, None], (*game.shape, ka, kb))
     p2 = np.broadcast_to(np.transpose(b, (1, 2, 0))[:, :, None, :], (*game.shape, ka, kb))
-    gbt = gambit_api.gambit()
     g = gambit_api.game_from_arrays(np.array(p1), np.array(p2), -np.array(p1), -np.array(p2))
-    res = gbt.nash.logit_solve(g, maxregret=1e-10)
-    return [gambit_api.profile_arrays(g, eq)[:2] for eq in gambit_api.equilibria(res)]
+    return [
+        gambit_api.profile_arrays(g, eq)[:2]
+        for eq in gambit_api.logit_equilibria(g, maxregret=1e-10)
+    ]
 
 
 def solve_robust_nash(
