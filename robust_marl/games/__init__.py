@@ -3,6 +3,7 @@
 Modules, bottom up (each imports only those above it):
 
 * ``matrix_game``: normal-form games and the Nash gap;
+* ``gambit_api``: the pygambit calls the solvers make, for pygambit 16 and 17;
 * ``payoff_sets``: payoff-uncertainty sets (hull, box, Frobenius ball);
 * ``maximin``: the maximin LP ``max_x min_k x^T v_k`` (HiGHS) and its dual;
 * ``nash``: Nash equilibria of normal-form games (Gambit, HiGHS);
