@@ -131,3 +131,53 @@ def test_continuous_speeds_above_the_car_are_clipped(tmp_path: Path) -> None:
     notes: list[str] = []
     assert preset_from_model(folder, notes=notes)["env"]["speed_range"] == [1.0, 4.0]
     assert any("speed.high" in n and "6 m/s clipped" in n for n in notes)
+
+
+def _low_high(m: dict, key: str, low: float, high: float) -> None:
+    m["action_space"][key] = {"low": low, "high": high}
+
+
+@pytest.mark.parametrize(
+    ("src", "edit", "named", "problem"),
+    [
+        (DISCRETE, lambda m, h: h.update(lr=5.0), "hyperparameters.json: lr = 5.0",
+         "learner.lr must be > 0 and <= 1"),
+        (DISCRETE, lambda m, h: h.update(discount_factor=1.5),
+         "hyperparameters.json: discount_factor = 1.5", "learner.gamma must be"),
+        (DISCRETE, lambda m, h: h.update(beta_entropy=-1),
+         "hyperparameters.json: beta_entropy = -1", "learner.ent_coef must be >= 0"),
+        (CONTINUOUS, lambda m, h: _low_high(m, "speed", 3.0, 1.0),
+         'model_metadata.json: action_space.speed = {"low": 3.0, "high": 1.0}',
+         "env.speed_range: must satisfy"),
+        (CONTINUOUS, lambda m, h: _low_high(m, "steering_angle", 20.0, -20.0),
+         'model_metadata.json: action_space.steering_angle = {"low": 20.0, "high": -20.0}',
+         "env.steering_range: must satisfy -30 <= low < high <= 30 degrees"),
+    ],
+)  # fmt: skip
+def test_a_refused_imported_value_names_the_folders_file_and_field(  # type: ignore[no-untyped-def]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], src: Path, edit, named: str, problem: str
+) -> None:
+    """The preset's checks read a temporary TOML that is gone by the time the user
+    reads the message: it names the DeepRacer file and field instead."""
+    import tempfile
+
+    folder, meta, hyper = _copy(tmp_path, src)
+    edit(meta, hyper)
+    _write(folder, meta, hyper)
+    assert main(["import-deepracer", str(folder), "--track", "oval"]) == 2
+    captured = capsys.readouterr()
+    errors = [line for line in captured.err.splitlines() if line.startswith("race: error:")]
+    assert len(errors) == 1 and captured.out == ""
+    assert f"race: error: {folder / named}: {problem}" in errors[0], errors[0]
+    assert tempfile.gettempdir() + "/tmp" not in errors[0] and ".toml" not in errors[0]
+
+
+def test_a_set_over_an_imported_value_is_blamed_on_the_set(tmp_path: Path) -> None:
+    from racing.experiment.config.schema import PresetError
+    from racing.experiment.io.deepracer_model import imported_config
+
+    folder, _, _ = _copy(tmp_path)
+    with pytest.raises(PresetError, match=r"^--set learner\.lr=5\.0: learner\.lr must be"):
+        imported_config(folder, "oval", ["learner.lr=5.0"], None)
+    with pytest.raises(PresetError, match=r"^--set env\.frame_stack=0: env\.frame_stack must"):
+        imported_config(folder, "oval", ["env.frame_stack=0"], None)

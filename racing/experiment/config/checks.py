@@ -32,20 +32,24 @@ from racing.sim.track import shipped_track_names, unknown_track_message
 @dataclasses.dataclass
 class Blame:
     """Who said a key: the ``--set`` argument that set it (or a table above it), else
-    the preset file."""
+    the source the preset's maker named for it (``origins``: an imported DeepRacer
+    folder's file and field), else the preset file."""
 
     path: str
     sets: dict[str, str] = dataclasses.field(default_factory=dict)
+    origins: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def __call__(self, key: str) -> str:
-        parts = key.split(".")
-        for n in range(len(parts), 0, -1):
-            hit = self.sets.get(".".join(parts[:n]))
-            if hit is not None:
-                return hit
+        hit = _given(self.sets, key)
+        if hit is not None:
+            return hit
         # A --set of a key inside this table (learner.lr for "learner") counts too.
         inside = [v for k, v in self.sets.items() if k.startswith(key + ".")]
-        return inside[-1] if inside else self.path
+        if inside:
+            return inside[-1]
+        # Not so for an origin: a generated table has one for nearly every key, and a
+        # check of the whole table is about no one of them.
+        return _given(self.origins, key) or self.path
 
     def among(self, *keys: str) -> str:
         """For a check across keys: the first ``--set`` argument that gave one of them,
@@ -55,6 +59,16 @@ class Blame:
             if hit != self.path:
                 return hit
         return self.path
+
+
+def _given(sources: Mapping[str, str], key: str) -> str | None:
+    """The source of ``key`` or of the nearest table above it, if ``sources`` has one."""
+    parts = key.split(".")
+    for n in range(len(parts), 0, -1):
+        hit = sources.get(".".join(parts[:n]))
+        if hit is not None:
+            return hit
+    return None
 
 
 def learner_fields(table: Mapping[str, Any]) -> dict[str, Any]:
@@ -179,6 +193,8 @@ def check_config(config: dict[str, Any], path: Path, blame: Blame | None = None)
         ("env.lidar", lambda: LidarConfig(**_tuples(env.get("lidar", {})))),
         ("env.speed_range", lambda: _check_speed_range(env["speed_range"])),
     ]
+    if env["action_space"] == "continuous" and env.get("steering_range") is not None:
+        checks.append(("env.steering_range", lambda: _check_steering_range(env["steering_range"])))
     if isinstance(env.get("image_randomization"), Mapping):
         checks.append(
             ("env.image_randomization", lambda: ImageRandomization(**env["image_randomization"]))
@@ -201,6 +217,15 @@ def _check_speed_range(speed_range: Sequence[float]) -> None:
         raise PresetError(
             f"must satisfy {car.min_speed:g} <= low < high <= {car.max_speed:g} m/s, "
             f"got {list(speed_range)}"
+        )
+
+
+def _check_steering_range(steering_range: Sequence[float]) -> None:
+    top = CarSpec().max_steering_deg
+    lo, hi = steering_range
+    if not -top <= lo < hi <= top:
+        raise PresetError(
+            f"must satisfy {-top:g} <= low < high <= {top:g} degrees, got {list(steering_range)}"
         )
 
 

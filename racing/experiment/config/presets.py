@@ -312,24 +312,54 @@ def _learner_name(*layers: Mapping[str, Any]) -> str:
     return name
 
 
+def _split_keys(
+    table: Mapping[str, Any], keys: Mapping[str, str]
+) -> tuple[dict[str, Any], list[tuple[str, Any]]]:
+    """``table`` without the dotted ``keys`` it holds, and those keys with their values."""
+    rest = copy.deepcopy(dict(table))
+    picked: list[tuple[str, Any]] = []
+    for key in keys:
+        *heads, last = key.split(".")
+        cur: Any = rest
+        for head in heads:
+            cur = cur.get(head) if isinstance(cur, Mapping) else None
+        if isinstance(cur, dict) and last in cur:
+            picked.append((key, cur.pop(last)))
+    return rest, picked
+
+
 def load_preset(
     name_or_path: str | Path,
     overrides: Sequence[str] = (),
     seed: int | None = None,
+    *,
+    source: str | None = None,
+    origins: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
-    """The resolved, validated config of a preset plus ``--set`` overrides and seed."""
+    """The resolved, validated config of a preset plus ``--set`` overrides and seed.
+
+    A preset written by a program (``race import-deepracer``) is a temporary file
+    the user never saw: ``source`` names it in messages instead of its path, and
+    ``origins`` maps a dotted key to what the user gave for it (``"learner.lr"``:
+    ``"DIR/hyperparameters.json: lr = 5.0"``), so a refused value names that.
+    """
     path = preset_path(name_or_path)
+    where = source or str(path)
+    given = dict(origins or {})
     raw = read_toml(path)
     sets = [(text, parse_override(text)) for text in overrides]
     layers = [raw] + [nest(parts, value) for _, (parts, value) in sets]
     learner = _learner_name(DEFAULTS, *layers)
     if learner not in LEARNERS:
-        src = str(path) if _learner_name(raw) == learner else "--set"
+        src = where if _learner_name(raw) == learner else "--set"
         raise PresetError(
             f"{src}: learner.name = {learner!r} is not valid{suggestion(learner, sorted(LEARNERS))}"
         )
     schema = top_schema(learner)
-    merged = schema.check(raw, "", str(path))
+    rest, picked = _split_keys(raw, given)
+    merged = schema.check(rest, "", where)
+    for key, value in picked:
+        merged = deep_merge(merged, schema.check(nest(key.split("."), value), "", given[key]))
     for text, (parts, value) in sets:
         merged = deep_merge(merged, schema.check(nest(parts, value), "", f"--set {text}"))
     if seed is not None:
@@ -340,7 +370,7 @@ def load_preset(
         config["name"] = path.stem
     entry = LEARNERS[learner]
     fields = deep_merge(entry.config_fields(), learner_fields(config["learner"]))
-    blame = Blame(str(path), {".".join(parts): f"--set {text}" for text, (parts, _) in sets})
+    blame = Blame(where, {".".join(parts): f"--set {text}" for text, (parts, _) in sets}, given)
     if seed is not None:
         blame.sets["seed"] = f"--seed {seed}"
     if entry.complete is not None:
@@ -352,7 +382,7 @@ def load_preset(
     if not entry.multi_agent:
         head["num_envs"] = config["learner"].get("num_envs", 4)
     elif "num_envs" in config["learner"] and "num_envs" in raw.get("learner", {}):
-        raise PresetError(f"{path}: learner.num_envs is only for single-car learners (PPO)")
+        raise PresetError(f"{where}: learner.num_envs is only for single-car learners (PPO)")
     config["learner"] = {**head, **fields}
     check_config(config, path, blame)
     check_run_values(config, blame)

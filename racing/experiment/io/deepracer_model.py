@@ -287,13 +287,27 @@ def _check_reward(path: Path) -> None:
         raise DeepRacerModelError(f"{path}: cannot read it ({exc})") from None
 
 
+def _field(src: Path, data: dict[str, Any], key: str, within: str = "") -> str:
+    """Where a preset value came from, as a message names it: file, field, value
+    (``within``: the field's parent, ``action_space.``)."""
+    if key not in data:
+        return f"{src}: {within}{key} (not given: DeepRacer's default)"
+    return f"{src}: {within}{key} = {json.dumps(data[key])}"
+
+
 def preset_from_model(
-    model_dir: str | Path, track: str | None = None, notes: list[str] | None = None
+    model_dir: str | Path,
+    track: str | None = None,
+    notes: list[str] | None = None,
+    origins: dict[str, str] | None = None,
 ) -> dict[str, Any]:
     """The preset (a dict in the preset's TOML layout) of a DeepRacer model folder;
-    ``notes`` collects a line for every field dropped, clipped or defaulted."""
+    ``notes`` collects a line for every field dropped, clipped or defaulted, and
+    ``origins`` the folder's file and field behind each preset key (dotted), for
+    the messages of the checks the preset then goes through."""
     root = Path(model_dir)
     notes = [] if notes is None else notes
+    origins = {} if origins is None else origins
     if not root.is_dir():
         raise DeepRacerModelError(f"{root}: not a directory (expected a DeepRacer model folder)")
     meta_path, hyper_path = root / "model_metadata.json", root / "hyperparameters.json"
@@ -310,7 +324,9 @@ def preset_from_model(
         for key in sorted(set(data) - used):
             why = WHY_DROPPED.get(key, "no counterpart here")
             notes.append(f"{src}: {key} dropped ({why})")
-    if track is None:
+    if track is not None:
+        origins["env.track"] = f"--track {track}"
+    else:
         track = folder_track(root) or "reInvent2019_track"
     algorithm = str(meta.get("training_algorithm", "clipped_ppo"))
     if algorithm != "clipped_ppo":
@@ -329,14 +345,26 @@ def preset_from_model(
         _check_reward(reward_file)
     reward = str(reward_file.resolve()) if reward_file.is_file() else "center_line"
     env: dict[str, Any] = {"track": track, "reward": reward}
+    if reward_file.is_file():
+        origins["env.reward"] = str(reward_file)
     env.update(_observation(meta_path, meta))
+    for key in ("observation", "lidar", "camera"):
+        origins[f"env.{key}"] = _field(meta_path, meta, "sensor")
     env.update(_action_space(meta_path, meta, notes))
+    space = meta.get("action_space")
+    if env["action_space"] == "continuous" and isinstance(space, dict):
+        within = "action_space."
+        origins["env.steering_range"] = _field(meta_path, space, "steering_angle", within)
+        origins["env.speed_range"] = _field(meta_path, space, "speed", within)
+    else:
+        origins["env.action_space"] = _field(meta_path, meta, "action_space")
     stack = int(_number(hyper_path, hyper, "stack_size", 1))
     if not 1 <= stack <= MAX_STACK_SIZE:
         raise DeepRacerModelError(
             f"{hyper_path}: stack_size = {stack}; expected 1..{MAX_STACK_SIZE} frames"
         )
     env["frame_stack"] = stack
+    origins["env.frame_stack"] = _field(hyper_path, hyper, "stack_size")
     max_steps = 1000
     env["max_steps"] = max_steps
 
@@ -377,6 +405,18 @@ def preset_from_model(
     }
     max_episodes = int(_number(hyper_path, hyper, "term_cond_max_episodes", 1000))
     total = max(num_steps * NUM_ENVS, max_episodes * episode)
+    for key, field in (
+        ("learner.num_steps", "num_episodes_between_training"),
+        ("learner.num_minibatches", "batch_size"),
+        ("learner.update_epochs", "num_epochs"),
+        ("learner.lr", "lr"),
+        ("learner.gamma", "discount_factor"),
+        ("learner.ent_coef", "beta_entropy"),
+        ("learner.value_loss", "loss_type"),
+        ("train.total_steps", "term_cond_max_episodes"),
+    ):
+        origins[key] = _field(hyper_path, hyper, field)
+    origins["learner.cnn"] = _field(meta_path, meta, "neural_network")
     return {
         "name": root.name,
         "description": f"DeepRacer model {root.name} ({network}, {', '.join(_sensors(meta))})",
@@ -406,14 +446,17 @@ def _expected_episode_steps(track: str, env: dict[str, Any], max_steps: int) -> 
 
 
 def preset_toml(
-    model_dir: str | Path, track: str | None = None, notes: list[str] | None = None
+    model_dir: str | Path,
+    track: str | None = None,
+    notes: list[str] | None = None,
+    origins: dict[str, str] | None = None,
 ) -> str:
     """The preset as TOML text, with a header saying where it came from (and, as
-    comments, what was dropped or clipped)."""
+    comments, what was dropped or clipped); ``origins`` as :func:`preset_from_model`."""
     from racing.experiment.config.presets import dump_toml
 
     notes = [] if notes is None else notes
-    preset = preset_from_model(model_dir, track, notes)
+    preset = preset_from_model(model_dir, track, notes, origins)
     head = (
         f"# Imported from the DeepRacer model folder {Path(model_dir)} by race import-deepracer\n"
         "# (model_metadata.json + hyperparameters.json; see\n"
@@ -431,16 +474,24 @@ def imported_config(
     notes: list[str] | None = None,
 ) -> tuple[str, dict[str, Any]]:
     """The preset text of a DeepRacer model folder and its resolved config, checked
-    as any preset file is (``race import-deepracer`` and ``race train --deepracer-model``)."""
+    as any preset file is (``race import-deepracer`` and ``race train --deepracer-model``).
+
+    The checks read the text from a temporary file that is gone when a refusal is
+    shown, so their messages name the folder's file and field that gave the value
+    (or the folder), never that file."""
     import tempfile
 
     from racing.experiment.config.presets import load_preset
 
-    text = preset_toml(model_dir, track, notes)
+    origins: dict[str, str] = {}
+    text = preset_toml(model_dir, track, notes, origins)
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / f"{model_dir.resolve().name}.toml"
         path.write_text(text)
-        return text, load_preset(path, overrides, seed)
+        config = load_preset(
+            path, overrides, seed, source=f"{model_dir}: its imported preset", origins=origins
+        )
+        return text, config
 
 
 __all__ = [
