@@ -62,6 +62,12 @@ def start_ray(
         os.environ["RAY_AUTH_MODE"] = auth
     kwargs: dict[str, Any] = {"log_to_driver": False, "configure_logging": False}
     if local:
+        # Ray lowers its workers to nice +15 so that they never slow the driver. Here
+        # the workers do the run's env steps while the driver waits for them, and at
+        # +15 they starve behind any other work at nice 0 (on a busy machine a worker
+        # took minutes to import torch and build its envs). They keep the driver's
+        # niceness instead (a `nice race train --ray` lowers both).
+        os.environ.setdefault("RAY_worker_niceness", "0")
         kwargs.update(
             num_cpus=num_cpus or os.cpu_count() or 1,
             include_dashboard=False,
@@ -133,6 +139,9 @@ class WorkerPool:
         cpus_per_worker: CPUs Ray reserves for each (its torch threads, rounded up).
         max_restarts: how often Ray restarts a worker whose process died; the call
             it was running is retried as often.
+        start_timeout: seconds to wait for every worker to have built its object;
+            past that the pool is ended and refused in one line (a cluster that
+            cannot place the workers, or a machine too busy to start them).
     """
 
     def __init__(
@@ -141,6 +150,7 @@ class WorkerPool:
         num_workers: int,
         cpus_per_worker: float = 1.0,
         max_restarts: int = 3,
+        start_timeout: float = 900.0,
     ) -> None:
         ray = import_ray()
         if num_workers < 1:
@@ -160,6 +170,18 @@ class WorkerPool:
         threads = max(1, round(cpus_per_worker))
         self.actors = [remote.remote(factory, i, threads) for i in range(num_workers)]
         self._ray = ray
+        # An actor is up once its constructor ran: a call answered means it is.
+        # (A constructor that raised answers too; its error comes with the first call.)
+        ready, _ = ray.wait(
+            [a.pid.remote() for a in self.actors], num_returns=num_workers, timeout=start_timeout
+        )
+        if len(ready) < num_workers:
+            self.shutdown(timeout=1.0)
+            raise ConfigError(
+                f"ray: {num_workers - len(ready)} of {num_workers} workers had not started "
+                f"after {start_timeout:g} s (the machine too busy, or the cluster short of "
+                "CPUs or memory); try again, or ask for fewer --workers"
+            )
 
     def __len__(self) -> int:
         return len(self.actors)

@@ -30,9 +30,10 @@ from racing.experiment.cli.main import main
 from robust_marl.algos.distributed import RayOffPolicy, RayPPO, split_envs
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
-from robust_marl.common.ray_rollouts import start_ray, stop_ray
+from robust_marl.common.ray_rollouts import WorkerPool, start_ray, stop_ray
 from robust_marl.common.toy_envs import MeetAtTargetEnv, ReachTargetEnv
 from robust_marl.common.training import train
+from robust_marl.errors import ConfigError
 from robust_marl.robust.experiments import job_dir, run_jobs, write_json
 from tests.budgets import TINY_PPO, sets
 from tests.paths import REPO
@@ -90,6 +91,30 @@ def check_experiment_jobs_on_ray(tmp_path: Path) -> None:
     ]  # fmt: skip
     assert all(r["pid"] != os.getpid() for r in results[1:])
     assert (job_dir(out, "robust", 1) / "result.json").is_file()
+
+
+class Niceness:
+    """A worker's object that says its process's niceness."""
+
+    def __init__(self, index: int, sleep: float = 0.0) -> None:
+        time.sleep(sleep)
+
+    def niceness(self) -> int:
+        return os.nice(0)
+
+
+def check_workers_start_at_the_drivers_niceness() -> None:
+    """Ray would put its workers at nice +15, where they starve behind other work."""
+    pool = WorkerPool(Niceness, 1)
+    try:
+        assert pool.call_all("niceness", [()]) == [os.nice(0)]
+    finally:
+        pool.shutdown()
+
+
+def check_workers_that_do_not_start_are_one_line() -> None:
+    with pytest.raises(ConfigError, match=r"^ray: 1 of 1 workers had not started after 1 s"):
+        WorkerPool(functools.partial(Niceness, sleep=60.0), 1, start_timeout=1.0)
 
 
 def _cluster_pids(temp: Path) -> set[int]:
@@ -253,6 +278,8 @@ def test_on_a_local_cluster(
     timings = {}
     t0 = time.perf_counter()
     (tmp_path / "ppo").mkdir()
+    check_workers_start_at_the_drivers_niceness()
+    check_workers_that_do_not_start_are_one_line()
     check_ppo_on_ray_same_parameters_and_restart(tmp_path / "ppo")
     timings["ppo"] = time.perf_counter() - t0
     t0 = time.perf_counter()
