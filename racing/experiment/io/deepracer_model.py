@@ -44,7 +44,10 @@ A missing file or key, a value of the wrong kind or out of DeepRacer's range
 (an action index that is not a whole number, steering beyond +-30 degrees, a
 speed <= 0 or above 10 m/s, an empty sensor list, a stack size above 32,
 ``num_episodes_between_training`` outside 1-100) and a reward file that does not
-compile are each one line naming the file and the key.
+compile are each one line naming the file and the key. So is a value the preset's
+own checks refuse (a learning rate of 5, a range whose low is above its high): the
+line names the folder's file and field (``hyperparameters.json: lr = 5.0``), not
+the preset text the checks read.
 """
 
 from __future__ import annotations
