@@ -46,7 +46,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import time
 from pathlib import Path
@@ -56,24 +55,12 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch
 
-from experiments.reporting import (
-    cross_play_table,
-    finished_results,
-    per_seed,
-    plot_methods,
-    train_minutes,
-)
+from experiments import multi_seed
+from experiments.reporting import per_seed, train_minutes
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.mpe_terms import MPE_NOMINAL, SCENARIOS, MPETerms
 from robust_marl.common.training import train
-from robust_marl.robust.experiments import (
-    MixedTeam,
-    job_dir,
-    run_jobs,
-    summarise,
-    summary_table,
-    write_json,
-)
+from robust_marl.robust.experiments import job_dir, summarise, summary_table
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
 from robust_marl.robust.robust_scores import robust_evaluate
 from robust_marl.robust.weight_sets import WeightSet, make_weight_set
@@ -169,8 +156,7 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
     train_s = time.perf_counter() - t0
     learner.save(job_dir(s.out, method, seed) / "final.pt", include_buffer=False)
     t1 = time.perf_counter()
-    result = evaluate(learner, s, seed, nature=True)
-    result["eval_seed"] = result.pop("seed")
+    result = multi_seed.scored(evaluate(learner, s, seed, nature=True))
     result.update(
         train_seconds=train_s, eval_seconds=time.perf_counter() - t1, updates=learner.updates
     )
@@ -183,49 +169,32 @@ def cross_job(pair: str, seed: int, s: Settings) -> dict[str, Any]:
     adversary another method trained); simple_spread: agent 0 from ``row``, the
     rest from ``col``. The ``row`` agents are scored."""
     torch.set_num_threads(1)
-    row, col = pair.split("~")
     env = MPETerms(s.scenario, **ENV_KW[s.scenario])
-    lrn = {
-        m: (RobustMADDPG if m == "robust" else MADDPG).from_checkpoint(
-            job_dir(s.out, m, seed) / "final.pt", make_env(s.scenario, m)
-        )
-        for m in (row, col)
-    }
     good = uncertain_agents(s.scenario, env.possible_agents)
     mine = good if len(good) < len(env.possible_agents) else good[:1]
-    team = MixedTeam({a: lrn[row] if a in mine else lrn[col] for a in env.possible_agents})
+
+    def load(method: str, path: Path) -> MADDPG:
+        cls = RobustMADDPG if method == "robust" else MADDPG
+        return cls.from_checkpoint(path, make_env(s.scenario, method))
+
+    team = multi_seed.mixed_team(pair, seed, s.out, "final.pt", load, mine, env.possible_agents)
     ws = weight_sets(s.scenario, env.possible_agents)
     result = robust_evaluate(
         team, env, {a: ws[a] for a in mine}, episodes=s.eval_episodes, seed=s.eval_seed,
         nature_episodes=0, torch_seed=seed,
     )  # fmt: skip
-    result["eval_seed"] = result.pop("seed")
-    return result
+    return multi_seed.scored(result)
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--scenario", choices=sorted(ARENAS), default="simple_spread")
     p.add_argument("--steps", type=int, default=12_000)
-    p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--jobs", type=int, default=1, help="(method, seed) jobs in parallel")
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const="local",
-        metavar="ADDRESS",
-        help="each job a Ray task instead (local cluster, or 'auto' / HEAD:PORT); --jobs unused",
-    )
-    p.add_argument("--cpus-per-job", type=float, default=1.0, help="with --ray: CPUs per job")
+    multi_seed.add_job_arguments(p, jobs=1, eval_episodes=50, eval_seed=90_000)
     p.add_argument("--batch-size", type=int, default=256)
     p.add_argument("--train-every", type=int, default=4)
     p.add_argument("--learning-starts", type=int, default=1_000)
-    p.add_argument("--eval-episodes", type=int, default=50)
-    p.add_argument("--nature-episodes", type=int, default=50)
-    p.add_argument("--nature-steps", type=int, default=300)
-    p.add_argument("--eval-seed", type=int, default=90_000)
     p.add_argument("--arena-methods", action="store_true", help="also one MADDPG per arena")
-    p.add_argument("--cross-play", action="store_true", help="also mixed teams of methods")
     p.add_argument(
         "--nature-start",
         choices=("centre", "nominal"),
@@ -241,7 +210,6 @@ def main() -> None:
         "critic (RobustMADDPGConfig.nature_mode)",
     )
     p.add_argument("--out", default=None)
-    p.add_argument("--summarise-only", action="store_true")
     args = p.parse_args()
     out = Path(args.out or f"runs/mpe_{args.scenario}")
     out.mkdir(parents=True, exist_ok=True)
@@ -258,28 +226,8 @@ def main() -> None:
     methods = ["maddpg", "robust"]
     if args.arena_methods:
         methods += [f"arena_{n}" for n in ARENAS[args.scenario]]
-    jobs = [(m, s) for s in range(args.seeds) for m in methods]
     t0 = time.perf_counter()
-    if args.summarise_only:
-        results = finished_results(out, jobs)
-    else:
-        results = run_jobs(
-            train_job, jobs, settings, out, args.jobs, ray=args.ray, cpus_per_job=args.cpus_per_job
-        )
-    cross: list[dict[str, Any]] = []
-    if args.cross_play:
-        pairs = [f"{a}~{b}" for a in methods for b in methods if a != b]
-        cjobs = [(pr, s) for s in range(args.seeds) for pr in pairs]
-        cross = run_jobs(
-            cross_job,
-            cjobs,
-            settings,
-            out / "cross",
-            args.jobs,
-            ray=args.ray,
-            cpus_per_job=args.cpus_per_job,
-        )
-    wall = time.perf_counter() - t0
+    results = multi_seed.train_results(train_job, methods, settings, out, args)
     arenas = [*ARENAS[args.scenario], "nominal"]
     labels = {
         "nominal": "nominal return",
@@ -288,23 +236,20 @@ def main() -> None:
         "nature": "trained-nature worst",
         **{f"points/{a}": f"arena: {a}" for a in arenas},
     }
-    summary = summarise(results, methods, list(labels), per_seed, reference="robust")
+    cross_labels = {k: v for k, v in labels.items() if k != "nature"}
     cross_summary = None
-    if cross:
-        pairs = sorted({r["method"] for r in cross})
-        keys = [k for k in labels if k != "nature"]
-        cross_summary = summarise(cross, pairs, keys, per_seed, reference=pairs[0])
-        cross_summary.pop("paired")
+    if args.cross_play:
+        cross_summary = multi_seed.cross_play(
+            cross_job, methods, settings, out, args, list(cross_labels)
+        )
+    wall = time.perf_counter() - t0
+    summary = summarise(results, methods, list(labels), per_seed, reference="robust")
     meta = {
         "scenario": args.scenario, "steps": args.steps, "seeds": args.seeds, "jobs": args.jobs,
         "wall_minutes_this_invocation": wall / 60, "load_average": os.getloadavg(),
         "train_minutes": train_minutes(results, methods),
         "settings": dataclasses.asdict(settings),
     }  # fmt: skip
-    write_json(
-        out / "results.json",
-        {"meta": meta, "summary": summary, "cross_play": cross_summary, "runs": results},
-    )
     head = (
         f"mpe2 {args.scenario} ({ENV_KW[args.scenario]}), {args.steps} env steps per run, "
         f"update every {args.train_every} steps (batch {args.batch_size}), "
@@ -314,13 +259,10 @@ def main() -> None:
     )
     table = head + summary_table(summary, labels, {}, "robust")
     if cross_summary:
-        table += "\nCross-play (row~col: the row method's scored agents with the col method's others):\n\n"
-        keys = {k: v for k, v in labels.items() if k != "nature"}
-        table += cross_play_table(cross_summary["methods"], keys)
-    (out / "table.md").write_text(table)
-    plot_methods(summary, labels, out / "plot.png", f"mpe2 {args.scenario}: robust vs MADDPG")
-    print(table)
-    print(json.dumps(meta, indent=1))
+        who = "row~col: the row method's scored agents with the col method's others"
+        table += multi_seed.cross_table(who, cross_summary, cross_labels)
+    title = f"mpe2 {args.scenario}: robust vs MADDPG"
+    multi_seed.write_report(out, meta, summary, cross_summary, results, table, (labels, title))
 
 
 if __name__ == "__main__":

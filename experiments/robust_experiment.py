@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import json
 import os
 import time
 from pathlib import Path
@@ -50,27 +49,15 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch
 
-from experiments.reporting import (
-    cross_play_table,
-    finished_results,
-    per_seed,
-    plot_methods,
-    train_minutes,
-)
+from experiments import multi_seed
+from experiments.reporting import per_seed, train_minutes
 from racing import make_env
 from racing.experiment.config.learner_registry import LEARNERS, learner_class
 from racing.experiment.config.presets import load_preset
 from racing.rewards.terms import TERM_NAMES
 from robust_marl.algos.maddpg import MADDPG
 from robust_marl.common.training import EvalCallback, MetricsLogger, train
-from robust_marl.robust.experiments import (
-    MixedTeam,
-    job_dir,
-    run_jobs,
-    summarise,
-    summary_table,
-    write_json,
-)
+from robust_marl.robust.experiments import job_dir, summarise, summary_table, write_json
 from robust_marl.robust.learner import RobustMADDPG
 from robust_marl.robust.robust_scores import robust_evaluate
 from robust_marl.robust.weight_sets import make_weight_set
@@ -243,8 +230,7 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
         spec_env = make_env("multicar", **env_options(s))
         policy = type(learner).from_checkpoint(out / "best.pt", spec_env)
         spec_env.close()
-    result = evaluate(policy, s, seed, None, nature=True)
-    result["eval_seed"] = result.pop("seed")
+    result = multi_seed.scored(evaluate(policy, s, seed, None, nature=True))
     result.update(
         train_seconds=train_s, eval_seconds=time.perf_counter() - t1,
         updates=learner.updates, steps=learner.global_step,
@@ -267,20 +253,17 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
 def cross_job(pair: str, seed: int, s: Settings) -> dict[str, Any]:
     """Cross-play ``row~col``: car 0 from ``row``'s run, car 1 from ``col``'s (same seed)."""
     torch.set_num_threads(1)
-    row, col = pair.split("~")
     env: Any = make_env("multicar", **env_options(s))
-    learners = {
-        m: (RobustMADDPG if m == "robust" else MADDPG).from_checkpoint(
-            job_dir(s.out, m, seed) / checkpoint_name(s), env
-        )
-        for m in (row, col)
-    }
-    first, *rest = env.possible_agents
+    first = env.possible_agents[0]
+
+    def load(method: str, path: Path) -> MADDPG:
+        return (RobustMADDPG if method == "robust" else MADDPG).from_checkpoint(path, env)
+
+    team = multi_seed.mixed_team(
+        pair, seed, s.out, checkpoint_name(s), load, [first], env.possible_agents
+    )
     env.close()
-    team = MixedTeam({first: learners[row], **{a: learners[col] for a in rest}})
-    result = evaluate(team, s, seed, [first], nature=False)
-    result["eval_seed"] = result.pop("seed")
-    return result
+    return multi_seed.scored(evaluate(team, s, seed, [first], nature=False))
 
 
 def labels_for(s: Settings, nature: bool = True) -> dict[str, str]:
@@ -308,21 +291,8 @@ def main() -> None:
     p.add_argument("--batch-size", type=int, default=128)
     p.add_argument("--hidden", type=int, default=256, help="width of every network's 2 layers")
     p.add_argument("--learning-starts", type=int, default=2_000)
-    p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--jobs", type=int, default=2, help="(method, seed) jobs in parallel")
-    p.add_argument(
-        "--ray",
-        nargs="?",
-        const="local",
-        metavar="ADDRESS",
-        help="each job a Ray task instead (local cluster, or 'auto' / HEAD:PORT); --jobs unused",
-    )
-    p.add_argument("--cpus-per-job", type=float, default=1.0, help="with --ray: CPUs per job")
+    multi_seed.add_job_arguments(p, jobs=2, eval_episodes=5, eval_seed=50_000)
     p.add_argument("--episode-steps", type=int, default=300, help="env max_steps per episode")
-    p.add_argument("--eval-episodes", type=int, default=5)
-    p.add_argument("--nature-episodes", type=int, default=5)
-    p.add_argument("--nature-steps", type=int, default=300)
-    p.add_argument("--eval-seed", type=int, default=50_000)
     p.add_argument("--log-every", type=int, default=2_000)
     p.add_argument(
         "--select-every",
@@ -332,9 +302,7 @@ def main() -> None:
         "objective (0: the last one)",
     )
     p.add_argument("--select-episodes", type=int, default=3, help="validation episodes")
-    p.add_argument("--cross-play", action="store_true")
     p.add_argument("--out", default="runs/robust_experiment")
-    p.add_argument("--summarise-only", action="store_true")
     args = p.parse_args()
     if args.seeds < 1 or args.steps < 1:
         raise SystemExit("--seeds and --steps must be >= 1")
@@ -348,16 +316,10 @@ def main() -> None:
         args.eval_seed, args.log_every, str(out), args.select_every, args.select_episodes,
     )  # fmt: skip
     methods = ["maddpg", "robust", *(f"arena_{a}" for a in arenas(s) if a != "nominal")]
-    jobs = [(m, seed) for seed in range(args.seeds) for m in methods]
     # What the jobs run with, readable before the experiment ends (experiments/arena_camera_students.py).
     write_json(out / "settings.json", {"settings": settings_dict(s), "preset": s.preset})
     t0 = time.perf_counter()
-    if args.summarise_only:
-        results = finished_results(out, jobs)
-    else:
-        results = run_jobs(
-            train_job, jobs, s, out, args.jobs, ray=args.ray, cpus_per_job=args.cpus_per_job
-        )
+    results = multi_seed.train_results(train_job, methods, s, out, args)
     labels = labels_for(s)
     summary = summarise(results, methods, list(labels), per_seed, reference="robust")
     table = (
@@ -379,23 +341,12 @@ def main() -> None:
     )
     cross_summary = None
     if args.cross_play:
-        pairs = [f"{a}~{b}" for a in methods for b in methods if a != b]
-        cjobs = [(pr, seed) for seed in range(args.seeds) for pr in pairs]
-        cross = run_jobs(
-            cross_job,
-            cjobs,
-            s,
-            out / "cross",
-            args.jobs,
-            ray=args.ray,
-            cpus_per_job=args.cpus_per_job,
-        )
         clabels = labels_for(s, nature=False)
-        cross_summary = summarise(cross, pairs, list(clabels), per_seed, reference=pairs[0])
-        cross_summary.pop("paired")
-        table += "\nCross-play (row~col: car 0 from row, car 1 from col; car 0's numbers):\n\n"
+        cross_summary = multi_seed.cross_play(cross_job, methods, s, out, args, list(clabels))
         keys = {k: v for k, v in clabels.items() if not k.startswith("info/crash")}
-        table += cross_play_table(cross_summary["methods"], keys)
+        table += multi_seed.cross_table(
+            "row~col: car 0 from row, car 1 from col; car 0's numbers", cross_summary, keys
+        )
     meta = {
         "wall_minutes_this_invocation": (time.perf_counter() - t0) / 60,
         "load_average": os.getloadavg(),
@@ -403,15 +354,9 @@ def main() -> None:
         "settings": settings_dict(s),
         "preset": s.preset,
     }
-    write_json(
-        out / "results.json",
-        {"meta": meta, "summary": summary, "cross_play": cross_summary, "runs": results},
-    )
-    (out / "table.md").write_text(table)
     bars = {k: v for k, v in labels.items() if not k.startswith("info/")}
-    plot_methods(summary, bars, out / "plot.png", "Arena experiment: every policy in every arena")
-    print(table)
-    print(json.dumps({k: v for k, v in meta.items() if k != "preset"}, indent=1))
+    title = "Arena experiment: every policy in every arena"
+    multi_seed.write_report(out, meta, summary, cross_summary, results, table, (bars, title))
 
 
 if __name__ == "__main__":

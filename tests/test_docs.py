@@ -111,8 +111,11 @@ TOOL_LINES = [
 @pytest.mark.parametrize(("page", "tool", "rest"), TOOL_LINES, ids=[t for _, t, _ in TOOL_LINES])
 def test_tool_line_names_real_options(page: str, tool: str, rest: str) -> None:
     """A `python -m experiments.X --flag ...` line names an existing tool and flags it defines
-    (the tools' parsers import torch and more, so their source is read, not run)."""
+    (the tools' parsers import torch and more, so their source is read, not run; an
+    experiment's shared options are ``experiments/multi_seed.py``'s)."""
     source = (REPO / tool).read_text(encoding="utf-8")
+    if "from experiments import multi_seed" in source:
+        source += (REPO / "experiments" / "multi_seed.py").read_text(encoding="utf-8")
     for flag in re.findall(r"(?<!\S)(--[\w-]+)", rest):
         assert f'"{flag}"' in source, f"{page}: {tool} has no option {flag}"
 
