@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Self
 
 from robust_marl.common.cnn_spec import CNNSpec
 from robust_marl.common.config_dicts import check_device_name, config_from_dict
@@ -17,8 +17,28 @@ from robust_marl.errors import ConfigError
 
 
 @dataclass
-class PPOConfig:
-    """Hyper-parameters; a rollout is ``num_steps`` steps of every sub-env."""
+class LearnerConfig:
+    """What every learner's config does alike: it is read back from its dict form and
+    checks its counts the same way."""
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Self:
+        """Inverse of :func:`robust_marl.common.checkpoint.config_to_dict`."""
+        return config_from_dict(cls, d)
+
+    def check_at_least_one(self, *names: str) -> None:
+        """Each of ``names`` is a count that must be >= 1."""
+        for name in names:
+            if getattr(self, name) < 1:
+                raise ConfigError(
+                    f"{type(self).__name__}.{name} must be >= 1, got {getattr(self, name)}"
+                )
+
+
+@dataclass
+class PolicyGradientConfig(LearnerConfig):
+    """The fields PPO and MAPPO share, in the order both list them: rollouts of
+    ``num_steps``, GAE, the clipped surrogate and its epochs."""
 
     num_steps: int = 128
     gamma: float = 0.99
@@ -29,6 +49,15 @@ class PPOConfig:
     max_grad_norm: float = 0.5
     update_epochs: int = 10
     num_minibatches: int = 4
+
+    def __post_init__(self) -> None:
+        self.check_at_least_one("num_steps", "update_epochs", "num_minibatches")
+
+
+@dataclass
+class PPOConfig(PolicyGradientConfig):
+    """Hyper-parameters; a rollout is ``num_steps`` steps of every sub-env."""
+
     lr: float = 3e-4
     anneal_lr_steps: int = 0  # > 0: lr falls linearly to 0 over this many env steps
     norm_adv: bool = True
@@ -48,21 +77,14 @@ class PPOConfig:
             raise ConfigError(
                 f"PPOConfig.value_loss must be 'mse' or 'huber', got {self.value_loss!r}"
             )
-        for name in ("num_steps", "update_epochs", "num_minibatches"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"PPOConfig.{name} must be >= 1, got {getattr(self, name)}")
+        super().__post_init__()
         self.hidden = tuple(self.hidden)
         self.cnn = CNNSpec.coerce(self.cnn)
         self.device = check_device_name("PPOConfig", self.device)
 
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> PPOConfig:
-        """Inverse of :func:`robust_marl.common.checkpoint.config_to_dict`."""
-        return config_from_dict(cls, d)
-
 
 @dataclass
-class MADDPGConfig:
+class MADDPGConfig(LearnerConfig):
     """Hyper-parameters; the update-to-data ratio is ``updates_per_round / train_every``."""
 
     gamma: float = 0.95
@@ -93,15 +115,9 @@ class MADDPGConfig:
     def __post_init__(self) -> None:
         if self.critic_input not in ("obs", "state"):
             raise ConfigError(f"critic_input must be 'obs' or 'state', got {self.critic_input!r}")
-        for name in (
-            "batch_size",
-            "buffer_size",
-            "train_every",
-            "updates_per_round",
-            "policy_delay",
-        ):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"MADDPGConfig.{name} must be >= 1, got {getattr(self, name)}")
+        self.check_at_least_one(
+            "batch_size", "buffer_size", "train_every", "updates_per_round", "policy_delay"
+        )
         if not 0.0 < self.tau <= 1.0:
             raise ConfigError(f"MADDPGConfig.tau must be in (0, 1], got {self.tau}")
         if self.target_noise < 0 or self.target_noise_clip < 0:
@@ -112,25 +128,12 @@ class MADDPGConfig:
         self.cnn = CNNSpec.coerce(self.cnn)
         self.device = check_device_name(type(self).__name__, self.device)
 
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> MADDPGConfig:
-        """Inverse of :func:`robust_marl.common.checkpoint.config_to_dict`."""
-        return config_from_dict(cls, d)
-
 
 @dataclass
-class MAPPOConfig:
+class MAPPOConfig(PolicyGradientConfig):
     """Hyper-parameters; a rollout is ``num_steps`` joint env steps."""
 
     num_steps: int = 512
-    gamma: float = 0.99
-    gae_lambda: float = 0.95
-    clip_coef: float = 0.2
-    ent_coef: float = 0.0
-    vf_coef: float = 0.5
-    max_grad_norm: float = 0.5
-    update_epochs: int = 10
-    num_minibatches: int = 4
     actor_lr: float = 3e-4
     critic_lr: float = 1e-3
     norm_adv: bool = True
@@ -145,20 +148,13 @@ class MAPPOConfig:
     device: str = "cpu"
 
     def __post_init__(self) -> None:
-        for name in ("num_steps", "update_epochs", "num_minibatches"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"MAPPOConfig.{name} must be >= 1, got {getattr(self, name)}")
+        super().__post_init__()
         if not 0.0 <= self.gae_lambda <= 1.0 or not 0.0 <= self.gamma <= 1.0:
             raise ConfigError("MAPPOConfig.gamma and gae_lambda must be in [0, 1]")
         self.actor_hidden = tuple(self.actor_hidden)
         self.critic_hidden = tuple(self.critic_hidden)
         self.cnn = CNNSpec.coerce(self.cnn)
         self.device = check_device_name("MAPPOConfig", self.device)
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> MAPPOConfig:
-        """Inverse of :func:`robust_marl.common.checkpoint.config_to_dict`."""
-        return config_from_dict(cls, d)
 
 
 @dataclass
