@@ -8,14 +8,13 @@ from typing import Any, ClassVar
 
 import numpy as np
 import pytest
-from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
 from robust_marl.algos.m3ddpg import M3DDPG, M3DDPGConfig
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.toy_envs import MeetAtTargetEnv
 from robust_marl.common.training import train
 from tests.common.helpers import module_params, same_params
+from tests.robust.games import TwoAgentLineGame, settled_actions
 
 TD3 = {"twin_critics": True, "target_noise": 0.1, "target_noise_clip": 0.3, "policy_delay": 2}
 
@@ -78,7 +77,7 @@ def test_config_and_checkpoint(tmp_path: Path) -> None:
         MADDPG.from_checkpoint(path, env)
 
 
-class BilinearGame(ParallelEnv):
+class BilinearGame(TwoAgentLineGame):
     """One step, no observation to speak of: agent i plays a_i in [-1, 1] and earns
 
         r_i = -(a_i - c)^2 + b * a_i * a_j.
@@ -92,17 +91,11 @@ class BilinearGame(ParallelEnv):
     metadata: ClassVar[dict[str, Any]] = {"name": "bilinear_game_v0", "render_modes": []}
 
     def __init__(self, c: float = 0.4, b: float = 1.0) -> None:
+        super().__init__()
         self.c, self.b = c, b
-        self.possible_agents = ["agent_0", "agent_1"]
-        self.agents: list[str] = []
-        self._obs_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
-        self._act_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
 
-    def observation_space(self, agent: str) -> spaces.Space:
-        return self._obs_space
-
-    def action_space(self, agent: str) -> spaces.Space:
-        return self._act_space
+    def observed(self) -> float:
+        return 0.0
 
     def nash(self) -> float:
         return self.c / (1.0 - self.b / 2.0)
@@ -111,20 +104,16 @@ class BilinearGame(ParallelEnv):
         return (self.c - self.b * epsilon / 2.0) / (1.0 - self.b / 2.0)
 
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        self.agents = list(self.possible_agents)
-        return {a: np.zeros(1, np.float32) for a in self.agents}, {a: {} for a in self.agents}
+        self._start(seed)
+        return self._obs(), {a: {} for a in self.agents}
 
     def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
-        a = [float(np.clip(np.asarray(actions[g]).reshape(-1)[0], -1, 1)) for g in self.agents]
+        a = self._joint_action(actions)
         rewards = {
             g: -((a[i] - self.c) ** 2) + self.b * a[i] * a[1 - i] for i, g in enumerate(self.agents)
         }
         agents, self.agents = self.agents, []
-        obs = {g: np.zeros(1, np.float32) for g in agents}
-        return (
-            obs, rewards, dict.fromkeys(agents, True), dict.fromkeys(agents, False),
-            {g: {} for g in agents},
-        )  # fmt: skip
+        return self._finish_step(rewards, {g: {} for g in agents}, agents, True, False)
 
 
 # Exploration noise 0.2: M3DDPG evaluates the critic epsilon = 0.3 below the others'
@@ -138,23 +127,13 @@ EPSILON = 0.3
 TOL = 0.06
 
 
-def settled(learner: MADDPG, env: BilinearGame, steps: int = 3_000) -> np.ndarray:
-    """Train in 10 chunks; the mean action of both agents over the last 3."""
-    got = []
-    for chunk in range(10):
-        train(learner, env, steps * (chunk + 1) // 10)
-        if chunk >= 7:
-            obs, _ = env.reset()
-            act = learner.act(obs)
-            got.append([float(act[a][0]) for a in learner.agents])
-    return np.mean(got, axis=0)
-
-
 def test_m3ddpg_and_maddpg_settle_at_their_closed_forms() -> None:
     env = BilinearGame()
     nash, minimax = env.nash(), env.minimax(EPSILON)
     assert abs(nash - minimax) > 3 * TOL  # (0.8 and 0.5)
-    plain = settled(MADDPG.from_env(env, MADDPGConfig(**GAME)), env)
-    robust = settled(M3DDPG.from_env(env, M3DDPGConfig(epsilon=EPSILON, **GAME)), env)
+    plain = settled_actions(MADDPG.from_env(env, MADDPGConfig(**GAME)), env, 3_000)[0]
+    robust = settled_actions(
+        M3DDPG.from_env(env, M3DDPGConfig(epsilon=EPSILON, **GAME)), env, 3_000
+    )[0]
     assert np.all(np.abs(plain - nash) < TOL), (plain, nash)
     assert np.all(np.abs(robust - minimax) < TOL), (robust, minimax)

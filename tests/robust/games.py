@@ -49,26 +49,14 @@ def _rewards_and_infos(
     return rewards, infos
 
 
-class TwoWeightingGame(ParallelEnv):
-    """See the module docstring; infos carry ``reward_terms`` like the racing envs."""
+class TwoAgentLineGame(ParallelEnv):
+    """What both games share: two agents, each playing and observing one number in
+    [-1, 1]; ``state()`` is the observed number and its negation; a step's rewards are
+    the nominal weighting of its term table."""
 
-    metadata: ClassVar[dict[str, Any]] = {"name": "two_weighting_game_v0", "render_modes": []}
-
-    def __init__(
-        self,
-        centers: tuple[tuple[float, float], tuple[float, float]] = ((0.6, -0.4), (-0.5, 0.3)),
-        kappa: float = 0.3,
-        alphas: tuple[float, float] = (1.0, 4.0),
-        nominal: tuple[float, float] = (0.9, 0.1),
-        offset_range: float = 0.0,
-    ) -> None:
-        self.centers = np.asarray(centers, dtype=np.float64)
-        self.kappa = float(kappa)
-        self.alphas = np.asarray(alphas, dtype=np.float64)
+    def __init__(self, nominal: tuple[float, ...] = (1.0,)) -> None:
         self.nominal = tuple(float(w) for w in nominal)
-        self.offset_range = float(offset_range)
         self.np_random = np.random.default_rng()
-        self._g = 0.0
         self.possible_agents = ["agent_0", "agent_1"]
         self.agents: list[str] = []
         self._obs_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
@@ -81,20 +69,78 @@ class TwoWeightingGame(ParallelEnv):
     def action_space(self, agent: str) -> spaces.Space:
         return self._act_space
 
+    def observed(self) -> float:
+        """The number every agent observes now."""
+        raise NotImplementedError
+
     def state(self) -> np.ndarray:
-        return np.array([self._g, -self._g], np.float32)
+        x = self.observed()
+        return np.array([x, -x], np.float32)
 
     def _obs(self) -> dict[str, np.ndarray]:
-        return {a: np.array([self._g], np.float32) for a in self.possible_agents}
+        return {a: np.array([self.observed()], np.float32) for a in self.possible_agents}
+
+    def _start(self, seed: int | None) -> None:
+        if seed is not None:
+            self.np_random = np.random.default_rng(seed)
+        self.agents = list(self.possible_agents)
+
+    def _joint_action(self, actions: dict[str, np.ndarray]) -> np.ndarray:
+        a = np.array([float(np.asarray(actions[ag]).reshape(-1)[0]) for ag in self.possible_agents])
+        return np.clip(a, -1.0, 1.0)
+
+    def _step_result(
+        self, t: np.ndarray, agents: list[str], terminated: bool, truncated: bool
+    ) -> tuple[dict, dict, dict, dict, dict]:
+        rewards, infos = _rewards_and_infos(t, agents, self.nominal)
+        return self._finish_step(rewards, infos, agents, terminated, truncated)
+
+    def _finish_step(
+        self,
+        rewards: dict[str, float],
+        infos: dict[str, dict[str, Any]],
+        agents: list[str],
+        terminated: bool,
+        truncated: bool,
+    ) -> tuple[dict, dict, dict, dict, dict]:
+        return (
+            self._obs(),
+            rewards,
+            dict.fromkeys(agents, terminated),
+            dict.fromkeys(agents, truncated),
+            infos,
+        )
+
+
+class TwoWeightingGame(TwoAgentLineGame):
+    """See the module docstring; infos carry ``reward_terms`` like the racing envs."""
+
+    metadata: ClassVar[dict[str, Any]] = {"name": "two_weighting_game_v0", "render_modes": []}
+
+    def __init__(
+        self,
+        centers: tuple[tuple[float, float], tuple[float, float]] = ((0.6, -0.4), (-0.5, 0.3)),
+        kappa: float = 0.3,
+        alphas: tuple[float, float] = (1.0, 4.0),
+        nominal: tuple[float, float] = (0.9, 0.1),
+        offset_range: float = 0.0,
+    ) -> None:
+        super().__init__(nominal)
+        self.centers = np.asarray(centers, dtype=np.float64)
+        self.kappa = float(kappa)
+        self.alphas = np.asarray(alphas, dtype=np.float64)
+        self.offset_range = float(offset_range)
+        self._g = 0.0
+
+    def observed(self) -> float:
+        return self._g
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        if seed is not None:
-            self.np_random = np.random.default_rng(seed)
+        self._start(seed)
         if self.offset_range > 0:
             self._g = float(self.np_random.uniform(-self.offset_range, self.offset_range))
-        self.agents = list(self.possible_agents)
         return self._obs(), {a: {} for a in self.agents}
 
     def terms(self, a: np.ndarray) -> np.ndarray:
@@ -104,18 +150,10 @@ class TwoWeightingGame(ParallelEnv):
         return -self.alphas * (own - self.centers - self._g - self.kappa * other) ** 2
 
     def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
-        a = np.array([float(np.asarray(actions[ag]).reshape(-1)[0]) for ag in self.possible_agents])
-        t = self.terms(np.clip(a, -1.0, 1.0))
+        t = self.terms(self._joint_action(actions))
         agents = list(self.agents)
         self.agents = []
-        rewards, infos = _rewards_and_infos(t, agents, self.nominal)
-        return (
-            self._obs(),
-            rewards,
-            dict.fromkeys(agents, True),
-            dict.fromkeys(agents, False),
-            infos,
-        )
+        return self._step_result(t, agents, terminated=True, truncated=False)
 
 
 def nominal_equilibrium(game: TwoWeightingGame) -> np.ndarray:
@@ -141,7 +179,7 @@ def _solve(offsets: np.ndarray, kappa: float) -> np.ndarray:
     return np.linalg.solve(np.array([[1.0, -kappa], [-kappa, 1.0]]), offsets)
 
 
-class AlternatingGame(ParallelEnv):
+class AlternatingGame(TwoAgentLineGame):
     """A two-state game that bootstraps: the state alternates 0, 1, 0, ... whatever
     the agents do, and episodes are *truncated* (never terminated) after ``horizon``
     steps, so a critic must learn ``gamma Q'`` for a stationary answer.
@@ -171,45 +209,27 @@ class AlternatingGame(ParallelEnv):
         nominal: tuple[float, float] = (0.9, 0.1),
         horizon: int = 6,
     ) -> None:
+        super().__init__(nominal)
         self.centers = np.asarray(centers, dtype=np.float64)  # (state, agent, term)
         self.alphas = np.asarray(alphas, dtype=np.float64)  # (state, term)
         self.bonus = np.asarray(bonus, dtype=np.float64)
         self.kappa = float(kappa)
-        self.nominal = tuple(float(w) for w in nominal)
         self.horizon = int(horizon)
-        self.np_random = np.random.default_rng()
         self._s = 0
         self._t = 0
-        self.possible_agents = ["agent_0", "agent_1"]
-        self.agents: list[str] = []
-        self._obs_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
-        self._act_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
-        self.state_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        return self._obs_space
-
-    def action_space(self, agent: str) -> spaces.Space:
-        return self._act_space
 
     def state_sign(self, s: int) -> float:
         return 1.0 if s == 0 else -1.0
 
-    def state(self) -> np.ndarray:
-        x = self.state_sign(self._s)
-        return np.array([x, -x], np.float32)
-
-    def _obs(self) -> dict[str, np.ndarray]:
-        return {a: np.array([self.state_sign(self._s)], np.float32) for a in self.possible_agents}
+    def observed(self) -> float:
+        return self.state_sign(self._s)
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
-        if seed is not None:
-            self.np_random = np.random.default_rng(seed)
+        self._start(seed)
         self._s = int(self.np_random.integers(2))
         self._t = 0
-        self.agents = list(self.possible_agents)
         return self._obs(), {a: {} for a in self.agents}
 
     def terms(self, a: np.ndarray, s: int) -> np.ndarray:
@@ -220,22 +240,14 @@ class AlternatingGame(ParallelEnv):
         return self.bonus[s] - self.alphas[s] * gap**2
 
     def step(self, actions: dict[str, np.ndarray]) -> tuple[dict, dict, dict, dict, dict]:
-        a = np.array([float(np.asarray(actions[ag]).reshape(-1)[0]) for ag in self.possible_agents])
-        t = self.terms(np.clip(a, -1.0, 1.0), self._s)
+        t = self.terms(self._joint_action(actions), self._s)
         self._s = 1 - self._s
         self._t += 1
         agents = list(self.agents)
         done = self._t >= self.horizon
         if done:
             self.agents = []
-        rewards, infos = _rewards_and_infos(t, agents, self.nominal)
-        return (
-            self._obs(),
-            rewards,
-            dict.fromkeys(agents, False),
-            dict.fromkeys(agents, done),
-            infos,
-        )
+        return self._step_result(t, agents, terminated=False, truncated=done)
 
     def robust_equilibrium(self, s: int) -> np.ndarray:
         """The stage game's max-min joint action in state ``s``."""
@@ -258,3 +270,24 @@ class AlternatingGame(ParallelEnv):
         v0, v1 = self.stage_values(0), self.stage_values(1)
         den = 1.0 - gamma**2
         return np.stack([(v0 + gamma * v1) / den, (v1 + gamma * v0) / den])
+
+
+def settled_actions(learner: Any, env: ParallelEnv, steps: int) -> tuple[np.ndarray, list[float]]:
+    """Train ``steps`` env steps in 10 chunks; the mean action of every agent (and, for a
+    robust learner, its nature's weight) over the last 3 chunks, where a learner that
+    settled no longer moves."""
+    from robust_marl.common.training import train
+    from robust_marl.robust.learner import RobustMADDPG
+
+    acts, natures = [], []
+    for chunk in range(10):
+        train(learner, env, steps * (chunk + 1) // 10)
+        if chunk >= 7:
+            obs, _ = env.reset()
+            a = learner.act(obs)
+            acts.append([float(a[ag][0]) for ag in learner.agents])
+            if isinstance(learner, RobustMADDPG):
+                natures.append(
+                    [learner.nature_point(ag, [env.state()])[0] for ag in learner.learning]
+                )
+    return np.mean(acts, axis=0), list(np.mean(natures, axis=0)) if natures else []

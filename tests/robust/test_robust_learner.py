@@ -22,6 +22,7 @@ from .games import (
     nominal_equilibrium,
     robust_equilibrium,
     robust_nature,
+    settled_actions,
 )
 
 NOMINAL = {"first": 0.9, "second": 0.1}
@@ -51,22 +52,6 @@ def robust_cfg(**kw: Any) -> RobustMADDPGConfig:
     return RobustMADDPGConfig(**base)
 
 
-def settled_actions(learner: MADDPG, env: TwoWeightingGame) -> tuple[np.ndarray, list[float]]:
-    """Train in 10 chunks; average the actions (and nature weights) over the last 3 chunks."""
-    acts, natures = [], []
-    for chunk in range(10):
-        train(learner, env, GAME_STEPS * (chunk + 1) // 10)
-        if chunk >= 7:
-            obs, _ = env.reset()
-            a = learner.act(obs)
-            acts.append([float(a[ag][0]) for ag in learner.agents])
-            if isinstance(learner, RobustMADDPG):
-                natures.append(
-                    [learner.nature_point(ag, [env.state()])[0] for ag in learner.learning]
-                )
-    return np.mean(acts, axis=0), list(np.mean(natures, axis=0)) if natures else []
-
-
 @pytest.mark.slow
 def test_robust_learner_finds_the_max_min_solution() -> None:
     env = TwoWeightingGame()
@@ -74,7 +59,7 @@ def test_robust_learner_finds_the_max_min_solution() -> None:
     nominal = nominal_equilibrium(env)
     assert np.min(np.abs(robust - nominal)) > 3 * TOL_ACTION  # the answers are far apart
     learner = RobustMADDPG.from_env(env, robust_cfg())
-    got, natures = settled_actions(learner, env)
+    got, natures = settled_actions(learner, env, GAME_STEPS)
     assert np.all(np.abs(got - robust) < TOL_ACTION), (got, robust)
     assert np.all(np.abs(np.array(natures) - robust_nature(env)) < TOL_NATURE), natures
     # Its worst-case reward is close to the max-min value, well above MADDPG's answer's.
@@ -127,7 +112,7 @@ def test_robust_learner_bootstraps_to_the_robust_values() -> None:
 def test_maddpg_finds_the_nominal_optimum_on_the_same_game() -> None:
     env = TwoWeightingGame()
     learner = MADDPG.from_env(env, MADDPGConfig(**GAME_CFG, seed=0))
-    got, _ = settled_actions(learner, env)
+    got, _ = settled_actions(learner, env, GAME_STEPS)
     assert np.all(np.abs(got - nominal_equilibrium(env)) < TOL_ACTION), got
 
 
