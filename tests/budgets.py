@@ -8,6 +8,9 @@ than from another test module.
 from __future__ import annotations
 
 import csv
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 # Small enough to run in seconds, large enough to log, evaluate and checkpoint.
@@ -95,3 +98,14 @@ def run_files(root: Path) -> dict[str, bytes]:
         for p in sorted(root.rglob("*"))
         if p.is_file() and "tensorboard" not in p.parts
     }
+
+
+def train_demo_process(out: Path, overrides: list[str]) -> subprocess.Popen[str]:
+    """``race train --preset demo`` into ``out`` in a process of its own (to hold its
+    lock or stop it while a test watches), with this checkout first on the path."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "racing.experiment.cli", "train", "--preset", "demo", "--out",
+         str(out), "--no-progress", *sets(overrides)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])},
+    )  # fmt: skip

@@ -24,8 +24,8 @@ from robust_marl.algos.ppo import PPO
 from robust_marl.common.checkpoint import load_checkpoint
 from tests.budgets import TINY_DEMO as TINY
 from tests.budgets import run_files as files
-from tests.budgets import sets
 from tests.budgets import train_demo as train
+from tests.budgets import train_demo_process
 
 pytestmark = pytest.mark.slow
 
@@ -34,22 +34,6 @@ def one_error_line(err: str) -> str:
     lines = err.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("race: error: "), err
     return lines[0]
-
-
-@pytest.fixture(scope="module")
-def base_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("safety") / "base"
-    assert train(out) == 0
-    return out
-
-
-@pytest.fixture
-def run(base_run: Path, tmp_path: Path) -> Path:
-    import shutil
-
-    out = tmp_path / "run"
-    shutil.copytree(base_run, out)
-    return out
 
 
 def reward_file(tmp_path: Path, body: str) -> Path:
@@ -173,12 +157,7 @@ def test_two_concurrent_trains_the_second_refused(
     """A real second process: the first train holds the lock while it runs."""
     out = tmp_path / "run"
     slow = reward_file(tmp_path, "import time; time.sleep(0.05); return 1.0")
-    first = subprocess.Popen(
-        [sys.executable, "-m", "racing.experiment.cli", "train", "--preset", "demo", "--out",
-         str(out), "--no-progress", *sets([*TINY, f"env.reward={slow}"])],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])},
-    )  # fmt: skip
+    first = train_demo_process(out, [*TINY, f"env.reward={slow}"])
     try:
         deadline = time.monotonic() + 60
         while not (out / "checkpoints" / "last.pt").exists() and time.monotonic() < deadline:
@@ -269,12 +248,7 @@ def test_first_signal_ends_a_reward_that_loops_in_the_first_reset(tmp_path: Path
         "        time.sleep(0.01)\n"
     )
     out = tmp_path / "run"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "racing.experiment.cli", "train", "--preset", "demo", "--out",
-         str(out), "--no-progress", *sets([*TINY, f"env.reward={reward}"])],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])},
-    )  # fmt: skip
+    proc = train_demo_process(out, [*TINY, f"env.reward={reward}"])
     deadline = time.monotonic() + 60
     while not marker.exists() and time.monotonic() < deadline:
         time.sleep(0.05)

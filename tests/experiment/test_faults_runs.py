@@ -7,7 +7,6 @@ from __future__ import annotations
 import csv
 import json
 import os
-import shutil
 import signal
 import threading
 import time
@@ -32,20 +31,6 @@ def eval_steps(run: Path) -> list[int]:
         return [
             int(float(r["global_step"])) for r in csv.DictReader(fh) if r.get("eval/completion_pct")
         ]
-
-
-@pytest.fixture(scope="module")
-def base_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("faults") / "base"
-    assert train(out) == 0
-    return out
-
-
-@pytest.fixture
-def run(base_run: Path, tmp_path: Path) -> Path:
-    out = tmp_path / "run"
-    shutil.copytree(base_run, out)
-    return out
 
 
 def test_overwrite_with_a_bad_track_keeps_the_old_run(
