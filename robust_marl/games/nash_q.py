@@ -40,6 +40,8 @@ largest stage gap (recomputed from the definitions).
 
 from __future__ import annotations
 
+from typing import TypedDict, Unpack
+
 import numpy as np
 
 from robust_marl.games.markov_game import MarkovGame
@@ -215,11 +217,13 @@ def nash_q(
     log_every: int = 1000,
     reference: FloatArray | None = None,
     exploration: str = "least_visited",
+    robust: bool = False,
 ) -> GameSolution:
-    """Nash-Q learning (Hu & Wellman 2003) from sampled transitions (see the module docstring)."""
+    """Nash-Q learning (Hu & Wellman 2003) from sampled transitions (see the module
+    docstring); ``robust``: with nature's worst-case reward (:func:`robust_nash_q`)."""
     return _learn(
         game,
-        StageGames(game, False, selection, tie_tol, sticky_tol, refresh_tol),
+        StageGames(game, robust, selection, tie_tol, sticky_tol, refresh_tol),
         n_samples,
         rng,
         alpha_exponent,
@@ -228,31 +232,24 @@ def nash_q(
         reference,
         exploration,
     )
+
+
+class NashQOptions(TypedDict, total=False):
+    """The learning options of :func:`nash_q` (its defaults hold where one is left out)."""
+
+    alpha_exponent: float
+    selection: str
+    tie_tol: float
+    sticky_tol: float
+    refresh_tol: float
+    max_episode_steps: int
+    log_every: int
+    reference: FloatArray | None
+    exploration: str
 
 
 def robust_nash_q(
-    game: MarkovGame,
-    n_samples: int,
-    rng: np.random.Generator,
-    alpha_exponent: float = 0.7,
-    selection: str = "welfare",
-    tie_tol: float = 1e-6,
-    sticky_tol: float = 1e-6,
-    refresh_tol: float = 1e-3,
-    max_episode_steps: int = 100,
-    log_every: int = 1000,
-    reference: FloatArray | None = None,
-    exploration: str = "least_visited",
+    game: MarkovGame, n_samples: int, rng: np.random.Generator, **options: Unpack[NashQOptions]
 ) -> GameSolution:
     """Robust Nash-Q learning with nature's worst-case reward (see the module docstring)."""
-    return _learn(
-        game,
-        StageGames(game, True, selection, tie_tol, sticky_tol, refresh_tol),
-        n_samples,
-        rng,
-        alpha_exponent,
-        max_episode_steps,
-        log_every,
-        reference,
-        exploration,
-    )
+    return nash_q(game, n_samples, rng, robust=True, **options)

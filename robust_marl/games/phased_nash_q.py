@@ -45,6 +45,7 @@ the distribution of the counts of that many independent draws from
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import TypedDict, Unpack
 
 import numpy as np
 
@@ -154,6 +155,7 @@ def phased_nash_q(
     pure_tol: float = 5e-3,
     sticky_tol: float = 1e-9,
     reference: FloatArray | None = None,
+    robust: bool = False,
 ) -> GameSolution:
     """Phased Nash-Q from a generative model (see the module docstring).
 
@@ -166,14 +168,25 @@ def phased_nash_q(
         selection, tie_tol, pure_tol, sticky_tol: the stage-game selection rule
             (:class:`~robust_marl.games.stage_games.StageGames`); no refresh.
         reference: ``(N, S)`` values to log the largest difference to after each phase.
+        robust: with nature's worst-case reward (:func:`phased_robust_nash_q`).
 
     Returns:
         A :class:`~robust_marl.games.value_iteration.GameSolution`; ``curve``
         holds ``samples`` (cumulative), ``value_change`` and, with a
         reference, ``error`` per phase; ``iterations`` is the number of samples.
     """
-    stages = StageGames(game, False, selection, tie_tol, sticky_tol, float("inf"), pure_tol)
+    stages = StageGames(game, robust, selection, tie_tol, sticky_tol, float("inf"), pure_tol)
     return _learn(game, stages, phases, samples_per_phase, rng, reference)
+
+
+class PhasedNashQOptions(TypedDict, total=False):
+    """The options of :func:`phased_nash_q` (its defaults hold where one is left out)."""
+
+    selection: str
+    tie_tol: float
+    pure_tol: float
+    sticky_tol: float
+    reference: FloatArray | None
 
 
 def phased_robust_nash_q(
@@ -181,12 +194,7 @@ def phased_robust_nash_q(
     phases: int,
     samples_per_phase: int | Sequence[int],
     rng: np.random.Generator,
-    selection: str = "welfare",
-    tie_tol: float = 0.02,
-    pure_tol: float = 5e-3,
-    sticky_tol: float = 1e-9,
-    reference: FloatArray | None = None,
+    **options: Unpack[PhasedNashQOptions],
 ) -> GameSolution:
     """Phased robust Nash-Q from a generative model (arguments as :func:`phased_nash_q`)."""
-    stages = StageGames(game, True, selection, tie_tol, sticky_tol, float("inf"), pure_tol)
-    return _learn(game, stages, phases, samples_per_phase, rng, reference)
+    return phased_nash_q(game, phases, samples_per_phase, rng, robust=True, **options)

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TypedDict, Unpack
 
 import numpy as np
 
@@ -230,23 +231,32 @@ def nash_value_iteration(
     sticky_tol: float = 1e-8,
     refresh_tol: float = 1e-3,
     require_convergence: bool = False,
+    robust: bool = False,
 ) -> GameSolution:
-    """Nash value iteration on a known model (see the module docstring)."""
-    stages = StageGames(game, False, selection, tie_tol, sticky_tol, refresh_tol)
+    """Nash value iteration on a known model (see the module docstring); ``robust``:
+    with reward-uncertainty sets (:func:`robust_value_iteration`)."""
+    stages = StageGames(game, robust, selection, tie_tol, sticky_tol, refresh_tol)
     return _value_iteration(game, stages, tol, max_iter, policy_evaluation, require_convergence)
+
+
+class ValueIterationOptions(TypedDict, total=False):
+    """The options of :func:`nash_value_iteration` (its defaults hold where one is left
+    out, but for :func:`robust_value_iteration`'s ``sticky_tol``)."""
+
+    tol: float
+    max_iter: int
+    selection: str
+    tie_tol: float
+    policy_evaluation: bool
+    sticky_tol: float
+    refresh_tol: float
+    require_convergence: bool
 
 
 def robust_value_iteration(
-    game: MarkovGame,
-    tol: float = 1e-9,
-    max_iter: int = 1_000,
-    selection: str = "welfare",
-    tie_tol: float = 1e-6,
-    policy_evaluation: bool = True,
-    sticky_tol: float = 1e-9,
-    refresh_tol: float = 1e-3,
-    require_convergence: bool = False,
+    game: MarkovGame, **options: Unpack[ValueIterationOptions]
 ) -> GameSolution:
-    """Robust value iteration on a known model with reward-uncertainty sets (two agents)."""
-    stages = StageGames(game, True, selection, tie_tol, sticky_tol, refresh_tol)
-    return _value_iteration(game, stages, tol, max_iter, policy_evaluation, require_convergence)
+    """Robust value iteration on a known model with reward-uncertainty sets (two agents);
+    ``sticky_tol`` defaults to 1e-9."""
+    options.setdefault("sticky_tol", 1e-9)
+    return nash_value_iteration(game, robust=True, **options)
