@@ -30,7 +30,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 
 import torch
-from gymnasium import spaces
 
 from robust_marl.algos.configs import M3DDPGConfig, MADDPGConfig
 from robust_marl.algos.maddpg import MADDPG
@@ -52,18 +51,11 @@ class M3DDPG(MADDPG):
     config_cls = M3DDPGConfig
     config: M3DDPGConfig
 
-    def __init__(
-        self,
-        agents: Sequence[str],
-        obs_spaces: Mapping[str, spaces.Space],
-        action_spaces: Mapping[str, spaces.Space],
-        config: MADDPGConfig | None = None,
-        state_space: spaces.Space | None = None,
-    ) -> None:
+    def _checked_config(self, config: MADDPGConfig | None, agents: Sequence[str]) -> M3DDPGConfig:
         config = M3DDPGConfig() if config is None else config
         if not isinstance(config, M3DDPGConfig):
             raise ConfigError("M3DDPG needs an M3DDPGConfig (MADDPG's fields and epsilon)")
-        super().__init__(agents, obs_spaces, action_spaces, config, state_space)
+        return config
 
     def worst_others(
         self,

@@ -83,7 +83,7 @@ class MADDPG(Learner):
         config: MADDPGConfig | None = None,
         state_space: spaces.Space | None = None,
     ) -> None:
-        self.config = cfg = config or MADDPGConfig()
+        self.config = cfg = self._checked_config(config, agents)
         self.agents = list(agents)
         unknown = set(cfg.frozen) - set(self.agents)
         if unknown:
@@ -111,6 +111,11 @@ class MADDPG(Learner):
         self._setup_model()
         self._place_on_device()
         self._cache_parameters()
+
+    def _checked_config(self, config: MADDPGConfig | None, agents: Sequence[str]) -> MADDPGConfig:
+        """The config this learner runs with (the default one for None); a subclass whose
+        config must hold more checks it here, before anything is built."""
+        return config or MADDPGConfig()
 
     def _setup_model(self) -> None:
         """Build the networks, optimisers and replay buffer (Stable-Baselines3's order:

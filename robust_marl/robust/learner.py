@@ -111,14 +111,9 @@ class RobustMADDPG(MADDPG):
     config_cls = RobustMADDPGConfig
     config: RobustMADDPGConfig
 
-    def __init__(
-        self,
-        agents: Sequence[str],
-        obs_spaces: Mapping[str, spaces.Space],
-        action_spaces: Mapping[str, spaces.Space],
-        config: MADDPGConfig | None = None,
-        state_space: spaces.Space | None = None,
-    ) -> None:
+    def _checked_config(
+        self, config: MADDPGConfig | None, agents: Sequence[str]
+    ) -> RobustMADDPGConfig:
         if not isinstance(config, RobustMADDPGConfig):
             raise ConfigError("RobustMADDPG needs a RobustMADDPGConfig (term names, nominal, set)")
         unknown = sorted(set(config.agent_uncertainty) - set(agents))
@@ -126,7 +121,7 @@ class RobustMADDPG(MADDPG):
             raise ConfigError(
                 f"agent_uncertainty names unknown agents {unknown}; agents: {list(agents)}"
             )
-        super().__init__(agents, obs_spaces, action_spaces, config, state_space)
+        return config
 
     @property
     def term_names(self) -> tuple[str, ...]:
