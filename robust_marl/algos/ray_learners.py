@@ -83,8 +83,35 @@ def _cat_steps(parts: list[Any], dim: int) -> Any:
     return torch.cat(parts, dim=dim)
 
 
+# ---------------------------------------------------------------------- both workers
+class _Worker:
+    """What the PPO and the off-policy workers do alike: the episode records their envs
+    append to, handed over with each sample, and closing the env."""
+
+    env: Any
+
+    def __init__(self) -> None:
+        self.records: list[dict[str, float]] = []
+
+    def _report(self, t0: float, restarted: bool, **sample: Any) -> dict[str, Any]:
+        """``sample`` with the records since the last one, the seconds since ``t0``,
+        whether Ray restarted this worker, and its process id."""
+        records, self.records[:] = list(self.records), []
+        return {
+            **sample,
+            "records": records,
+            "seconds": time.perf_counter() - t0,
+            "restarted": restarted,
+            "pid": os.getpid(),
+        }
+
+    def close(self) -> None:
+        """Close the worker's env."""
+        self.env.close()
+
+
 # ---------------------------------------------------------------------- PPO
-class PPOWorker:
+class PPOWorker(_Worker):
     """Inside an actor: a block of envs and a PPO copy whose policy steps them."""
 
     def __init__(
@@ -96,7 +123,7 @@ class PPOWorker:
         action_space: Any,
         config: PPOConfig,
     ) -> None:
-        self.records: list[dict[str, float]] = []
+        super().__init__()
         self.first = first
         self.env = make_envs(first, count, self.records)
         self.ppo = PPO(obs_space, action_space, count, config)
@@ -122,19 +149,7 @@ class PPOWorker:
         self.started = True
         self.ppo.net.load_state_dict(weights)
         steps, episodes = self.ppo.rollout(self.env, noise)
-        records, self.records[:] = list(self.records), []
-        return {
-            "steps": steps,
-            "episodes": episodes,
-            "records": records,
-            "seconds": time.perf_counter() - t0,
-            "restarted": restarted,
-            "pid": os.getpid(),
-        }
-
-    def close(self) -> None:
-        """Close the worker's env."""
-        self.env.close()
+        return self._report(t0, restarted, steps=steps, episodes=episodes)
 
 
 def _ppo_worker(
@@ -274,7 +289,7 @@ class RayPPO(_Wrapper):
 
 
 # ---------------------------------------------------------------------- MADDPG
-class OffPolicyWorker:
+class OffPolicyWorker(_Worker):
     """Inside an actor: one ParallelEnv and a copy of the learner that acts in it."""
 
     def __init__(
@@ -284,7 +299,7 @@ class OffPolicyWorker:
         learner_cls: type[MADDPG],
         config: Any,
     ) -> None:
-        self.records: list[dict[str, float]] = []
+        super().__init__()
         self.env = make_env(index, self.records)
         restarted = was_restarted()
         # Its own seeds (noise, episodes); a restarted worker does not replay its past.
@@ -327,20 +342,8 @@ class OffPolicyWorker:
                 self.obs = None
             else:
                 self.obs, self.state = dict(next_obs), next_state
-        records, self.records[:] = list(self.records), []
         restarted, self.restarted = self.restarted, False
-        return {
-            "transitions": transitions,
-            "episodes": episodes,
-            "records": records,
-            "seconds": time.perf_counter() - t0,
-            "restarted": restarted,
-            "pid": os.getpid(),
-        }
-
-    def close(self) -> None:
-        """Close the worker's env."""
-        self.env.close()
+        return self._report(t0, restarted, transitions=transitions, episodes=episodes)
 
 
 def _off_policy_worker(
