@@ -109,3 +109,12 @@ def train_demo_process(out: Path, overrides: list[str]) -> subprocess.Popen[str]
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])},
     )  # fmt: skip
+
+
+def fine_tune(run: Path, out: Path, overrides: list[str]) -> int:
+    """``race train`` of ``run``'s own config into ``out``, warm-started from ``run``
+    (``--init-from``); its exit code."""
+    from racing.experiment.cli.main import main
+
+    return main(["train", "--preset", str(run / "config.toml"), "--out", str(out),
+                 "--no-progress", "--init-from", str(run), *sets(overrides)])  # fmt: skip

@@ -10,7 +10,7 @@ import pytest
 
 from racing.experiment.cli.main import main
 from robust_marl.common.checkpoint import load_checkpoint
-from tests.budgets import TINY_PPO, read_csv, sets
+from tests.budgets import TINY_PPO, fine_tune, read_csv, sets
 
 # Every test here trains a teacher (and distils a student from it).
 pytestmark = pytest.mark.slow
@@ -53,16 +53,7 @@ def test_distill_writes_a_run_that_eval_and_init_from_accept(
     # `race eval` drives it from the camera alone, and PPO fine-tunes it (--init-from).
     assert main(["eval", str(student), "--episodes", "1", "--random-start"]) == 0
     assert json.loads((student / "eval" / "eval.json").read_text())["global_step"] == 192
-    tuned = tmp_path / "tuned"
-    train = [
-        "train",
-        "--preset",
-        str(student / "config.toml"),
-        "--out",
-        str(tuned),
-        "--no-progress",
-    ]
-    assert main([*train, "--init-from", str(student), *sets(TINY_PPO)]) == 0
+    assert fine_tune(student, tmp_path / "tuned", TINY_PPO) == 0
     assert "warm start from" in capsys.readouterr().out
     # DAgger can continue from a student (its network, a fresh dataset).
     again = tmp_path / "again"

@@ -11,7 +11,7 @@ import pytest
 
 from racing.experiment.cli.main import main
 from robust_marl.common.checkpoint import load_checkpoint
-from tests.budgets import TINY_MADDPG, TINY_MAPPO, read_csv, sets
+from tests.budgets import TINY_MADDPG, TINY_MAPPO, fine_tune, read_csv, sets
 
 # Every test here trains a multi-car teacher (and distils students from it).
 pytestmark = pytest.mark.slow
@@ -53,17 +53,8 @@ def test_multicar_distill_writes_a_run_that_eval_and_init_from_accept(
     assert main(["eval", str(student), "--best", "--episodes", "1", "--random-start"]) == 0
     summary = json.loads((student / "eval" / "eval.json").read_text())["summary"]
     assert set(summary) == {"car_0", "car_1"}
-    tuned = tmp_path / "tuned"
-    train = [
-        "train",
-        "--preset",
-        str(student / "config.toml"),
-        "--out",
-        str(tuned),
-        "--no-progress",
-    ]
     short = [*TINY_MAPPO, "train.total_steps=64", "train.eval_every=64"]
-    assert main([*train, "--init-from", str(student), *sets(short)]) == 0
+    assert fine_tune(student, tmp_path / "tuned", short) == 0
     assert "warm start from" in capsys.readouterr().out
 
 

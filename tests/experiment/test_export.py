@@ -16,29 +16,10 @@ from racing.experiment.runs.env_factory import make_eval_env
 from racing.experiment.runs.learner_factory import restore_learner
 from racing.experiment.runs.run_dir import find_run
 from tests.budgets import TINY_MADDPG, TINY_PPO, sets
+from tests.experiment.episodes import recorded_episode
 
 # Every test here trains a run to export.
 pytestmark = pytest.mark.slow
-
-
-def _recorded(run: Path, steps: int = 25) -> tuple[list, list, object]:
-    """Observations of a deterministic episode driven by the torch actor, and its actions."""
-    cfg_path, ckpt = find_run(run)
-    config = load_preset(cfg_path)
-    env = make_eval_env(config)
-    learner = restore_learner(config, ckpt, env)
-    obs, _ = env.reset(seed=0)
-    observations, actions = [], []
-    for _ in range(steps):
-        action = learner.act(obs)
-        observations.append(obs)
-        actions.append(np.asarray(action, dtype=np.float32))
-        obs, _, term, trunc, _ = env.step(action)
-        if term or trunc:
-            obs, _ = env.reset()
-    amap = env.unwrapped.action_map
-    env.close()
-    return observations, actions, amap
 
 
 def test_exported_ppo_actor_matches_torch_on_camera_and_state(tmp_path: Path) -> None:
@@ -53,13 +34,13 @@ def test_exported_ppo_actor_matches_torch_on_camera_and_state(tmp_path: Path) ->
     assert main([*argv, *sets(options)]) == 0
     out = tmp_path / "actor.onnx"
     assert main(["export", str(run), "--onnx", str(out)]) == 0
-    observations, actions, amap = _recorded(run)
+    observations, actions, amap = recorded_episode(run, 25)
     session = ort.InferenceSession(str(out), providers=["CPUExecutionProvider"])
     assert [i.name for i in session.get_inputs()] == ["camera", "state"]
     assert session.get_inputs()[0].type == "tensor(uint8)"
     batch = {k: np.stack([o[k] for o in observations]) for k in ("camera", "state")}
     got_action, got_command = session.run(None, batch)
-    want = np.stack(actions)
+    want = np.stack([np.asarray(a, dtype=np.float32) for a in actions])
     assert want.std(axis=0).min() > 1e-3  # a real, varying policy, not a constant
     np.testing.assert_allclose(got_action, want, rtol=0, atol=1e-5)
     commands = np.array([amap(a) for a in want])

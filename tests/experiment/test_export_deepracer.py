@@ -14,10 +14,9 @@ import pytest
 from racing.experiment.cli.main import main
 from racing.experiment.config.presets import load_preset
 from racing.experiment.io.deepracer_model import NETWORKS, preset_from_model
-from racing.experiment.runs.env_factory import make_eval_env
-from racing.experiment.runs.learner_factory import restore_learner
 from racing.experiment.runs.run_dir import find_run
 from tests.budgets import TINY_PPO, sets
+from tests.experiment.episodes import recorded_episode
 
 pytestmark = pytest.mark.slow
 
@@ -29,26 +28,6 @@ def _train(out: Path, *extra: str) -> Path:
     argv = ["train", "--preset", "demo", "--out", str(out), "--no-progress"]
     assert main([*argv, *sets([*TINY_PPO, *CAMERA, *extra])]) == 0
     return out
-
-
-def _episode(run: Path, steps: int = 20) -> tuple[np.ndarray, list, object]:
-    """Camera frames of a deterministic episode driven by the torch policy, its actions."""
-    cfg_path, ckpt = find_run(run)
-    config = load_preset(cfg_path)
-    env = make_eval_env(config)
-    learner = restore_learner(config, ckpt, env)
-    obs, _ = env.reset(seed=0)
-    frames, actions = [], []
-    for _ in range(steps):
-        action = learner.act(obs)
-        frames.append(obs)
-        actions.append(action)
-        obs, _, term, trunc, _ = env.step(action)
-        if term or trunc:
-            obs, _ = env.reset()
-    amap = env.unwrapped.action_map
-    env.close()
-    return np.stack(frames), actions, amap
 
 
 @pytest.mark.parametrize("space", ["discrete", "continuous"])
@@ -69,7 +48,8 @@ def test_deepracer_folder_matches_the_policy_and_imports_back(
     assert meta["neural_network"] == "DEEP_CONVOLUTIONAL_NETWORK_SHALLOW"
     assert meta["training_algorithm"] == "clipped_ppo"
     # The graph gives the torch policy's actions, frame by frame and as a batch.
-    frames, actions, amap = _episode(run)
+    observations, actions, amap = recorded_episode(run, 20)
+    frames = np.stack(observations)
     session = ort.InferenceSession(str(folder / "model.onnx"), providers=["CPUExecutionProvider"])
     outputs = session.run(None, {"camera": frames})
     commands = np.array([amap(a) for a in actions])
