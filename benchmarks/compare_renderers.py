@@ -28,7 +28,6 @@ from typing import Any
 
 import cv2
 import numpy as np
-import pybullet
 from numpy.typing import NDArray
 
 from benchmarks.machine import machine_reference
@@ -55,19 +54,11 @@ def reference_frame(
     """TinyRenderer's RGB image and class-id image (from its segmentation buffer)."""
     cfg = cam.config
     eye, forward = cfg.lens_poses(world.car_state(car))[0]
-    view = pybullet.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), [0.0, 0.0, 1.0])
-    _, _, rgba, _, seg = world.client.getCameraImage(
-        cfg.width,
-        cfg.height,
-        viewMatrix=view,
-        projectionMatrix=cam._projection,
-        renderer=pybullet.ER_TINY_RENDERER,
-        shadow=0,
-        lightDirection=[0.3, 0.2, 1.0],
-    )
-    rgb = np.asarray(rgba, dtype=np.uint8).reshape(cfg.height, cfg.width, 4)[:, :, :3]
-    seg = np.asarray(seg, dtype=np.int64).reshape(cfg.height, cfg.width) & ((1 << 24) - 1)
-    seg[np.asarray(rgba).reshape(cfg.height, cfg.width, 4)[:, :, 3] == 0] = -1
+    rgba, seg = cam.capture(world, eye, forward, segmentation=True)
+    assert seg is not None
+    rgb = rgba[:, :, :3]
+    seg = seg & ((1 << 24) - 1)
+    seg[rgba[:, :, 3] == 0] = -1
     lut = {-1: fc.CLASS_SKY}
     kinds = {
         "ground": fc.CLASS_GROUND,

@@ -52,17 +52,23 @@ class BulletCamera:
             farVal=config.far,
         )
 
-    def render_rgb(
-        self, world: World, eye: NDArray[np.float64], forward: NDArray[np.float64]
-    ) -> NDArray[np.uint8]:
-        """RGB image (H, W, 3) from an arbitrary eye and view direction."""
+    def capture(
+        self,
+        world: World,
+        eye: NDArray[np.float64],
+        forward: NDArray[np.float64],
+        segmentation: bool = False,
+    ) -> tuple[NDArray[np.uint8], NDArray[np.int64] | None]:
+        """PyBullet's RGBA image (H, W, 4) from an eye and view direction, and with
+        ``segmentation`` its segmentation buffer (H, W): which body each pixel shows, the
+        ground truth a renderer's classes are checked against."""
         cfg = self.config
         view = pybullet.computeViewMatrix(
             cameraEyePosition=eye.tolist(),
             cameraTargetPosition=(eye + forward).tolist(),
             cameraUpVector=[0.0, 0.0, 1.0],
         )
-        _, _, rgba, _, _ = world.client.getCameraImage(
+        _, _, rgba, _, seg = world.client.getCameraImage(
             cfg.width,
             cfg.height,
             viewMatrix=view,
@@ -70,9 +76,18 @@ class BulletCamera:
             renderer=self._renderer,
             shadow=0,
             lightDirection=[0.3, 0.2, 1.0],
-            flags=pybullet.ER_NO_SEGMENTATION_MASK,
+            flags=0 if segmentation else pybullet.ER_NO_SEGMENTATION_MASK,
         )
         img = np.asarray(rgba, dtype=np.uint8).reshape(cfg.height, cfg.width, 4)
+        if not segmentation:
+            return img, None
+        return img, np.asarray(seg, dtype=np.int64).reshape(cfg.height, cfg.width)
+
+    def render_rgb(
+        self, world: World, eye: NDArray[np.float64], forward: NDArray[np.float64]
+    ) -> NDArray[np.uint8]:
+        """RGB image (H, W, 3) from an arbitrary eye and view direction."""
+        img, _ = self.capture(world, eye, forward)
         return np.ascontiguousarray(img[:, :, :3])
 
     def render(self, world: World, car_index: int) -> NDArray[np.uint8]:

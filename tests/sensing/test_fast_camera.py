@@ -7,7 +7,6 @@ from dataclasses import replace
 
 import cv2
 import numpy as np
-import pybullet
 import pytest
 
 from racing.sensing import fast_camera as fc
@@ -43,18 +42,9 @@ def _reference_labels(w: World, cfg: CameraConfig) -> tuple[np.ndarray, np.ndarr
     """TinyRenderer's grayscale image and per-pixel class (from its segmentation mask)."""
     cam = BulletCamera(replace(cfg, grayscale=False, renderer="tiny"), w)
     eye, forward = cfg.lens_poses(w.car_state(0))[0]
-    view = pybullet.computeViewMatrix(eye.tolist(), (eye + forward).tolist(), [0.0, 0.0, 1.0])
-    _, _, rgba, _, seg = w.client.getCameraImage(
-        cfg.width,
-        cfg.height,
-        viewMatrix=view,
-        projectionMatrix=cam._projection,
-        renderer=pybullet.ER_TINY_RENDERER,
-        shadow=0,
-        lightDirection=[0.3, 0.2, 1.0],
-    )
-    rgb = np.asarray(rgba, dtype=np.uint8).reshape(cfg.height, cfg.width, 4)[:, :, :3]
-    seg = np.asarray(seg, dtype=np.int64).reshape(cfg.height, cfg.width)
+    rgba, seg = cam.capture(w, eye, forward, segmentation=True)
+    assert seg is not None
+    rgb = rgba[:, :, :3]
     labels = np.full(seg.shape, fc.CLASS_SKY, dtype=np.uint8)
     kinds = {
         "ground": fc.CLASS_GROUND,
