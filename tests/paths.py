@@ -9,3 +9,11 @@ DOCS = REPO / "docs"
 TRACKS = REPO / "tracks"
 #: The 127 DeepRacer route files the project ships (tracks/deepracer/, Apache-2.0).
 DEEPRACER_ROUTES = TRACKS / "deepracer"
+#: Closed real DeepRacer tracks of several shapes, driven round by the tests.
+CLOSED_REAL_TRACKS = [
+    "reinvent_base",
+    "reInvent2019_track",
+    "Oval_track",
+    "Bowtie_track",
+    "2022_summit_speedway",
+]

@@ -10,15 +10,9 @@ import pytest
 
 from racing.drivers.pure_pursuit import pure_pursuit
 from racing.sim.track import Track, get_track, load_track, shipped_track_names
+from tests.paths import CLOSED_REAL_TRACKS as CLOSED_REAL
 from tests.paths import DEEPRACER_ROUTES as ROUTES
 
-CLOSED_REAL = [
-    "reinvent_base",
-    "reInvent2019_track",
-    "Oval_track",
-    "Bowtie_track",
-    "2022_summit_speedway",
-]
 WHEELBASE = 0.165
 DT = 1.0 / 15.0  # DeepRacer's control rate
 SUBSTEPS = 8

@@ -23,15 +23,8 @@ from racing.rewards.params import RACE_KEYS
 from racing.rewards.terms import BUILTIN_FUNCTIONS, RewardConfig, bubble_reward, safe_angle_reward
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import get_track, load_track, project_track_names
+from tests.paths import CLOSED_REAL_TRACKS as CLOSED_REAL
 from tests.paths import DEEPRACER_ROUTES as ROUTES
-
-CLOSED_REAL = [
-    "reinvent_base",
-    "reInvent2019_track",
-    "Oval_track",
-    "Bowtie_track",
-    "2022_summit_speedway",
-]
 
 
 # ---------------------------------------------------------------------- API checks
@@ -168,6 +161,17 @@ def test_state_is_the_god_camera() -> None:
 
 
 # ---------------------------------------------------------------------- collisions
+def inner_lane_action(env: RaceEnv, speed: float) -> Any:
+    """Car 0's action that pursues the inner lane at ``speed``."""
+    track = env.track
+    st = env.core.world.car_state(0)  # type: ignore[union-attr]
+    steer_speed = pure_pursuit(
+        track, st.x, st.y, st.yaw, speed=speed,
+        lateral=lambda d: float(track.lane_lateral("inner", d)),
+    )  # fmt: skip
+    return env.action_map.encode(*steer_speed)
+
+
 def test_car_driven_into_box_crashes_and_terminates() -> None:
     env = RaceEnv(
         "oval",
@@ -176,19 +180,9 @@ def test_car_driven_into_box_crashes_and_terminates() -> None:
         obstacles={"placement": "explicit", "positions": [(8.0, "inner")]},
     )
     env.reset(seed=0)
-    track = env.track
     info: dict[str, Any] = {}
     for _ in range(300):
-        st = env.core.world.car_state(0)  # type: ignore[union-attr]
-        action = pure_pursuit(
-            track,
-            st.x,
-            st.y,
-            st.yaw,
-            speed=1.5,
-            lateral=lambda d: float(track.lane_lateral("inner", d)),
-        )
-        _, _, term, _, info = env.step(env.action_map.encode(*action))
+        _, _, term, _, info = env.step(inner_lane_action(env, speed=1.5))
         if term:
             break
     assert info["params"]["is_crashed"] is True
@@ -206,20 +200,10 @@ def test_car_passing_box_in_other_lane_does_not_crash() -> None:
         max_steps=230,
     )
     env.reset(seed=0)
-    track = env.track
     saw_in_camera = False
     trunc = False
     for _ in range(230):
-        st = env.core.world.car_state(0)  # type: ignore[union-attr]
-        action = pure_pursuit(
-            track,
-            st.x,
-            st.y,
-            st.yaw,
-            speed=1.0,
-            lateral=lambda d: float(track.lane_lateral("inner", d)),
-        )
-        _, _, term, trunc, info = env.step(env.action_map.encode(*action))
+        _, _, term, trunc, info = env.step(inner_lane_action(env, speed=1.0))
         saw_in_camera |= info["params"]["object_in_camera"]
         assert not info["params"]["is_crashed"]
         assert not term
@@ -372,7 +356,7 @@ def _stage1_trajectory(avoid: bool) -> tuple[list[dict[str, Any]], str]:
     for _ in range(1500):
         st = core.world.car_state(0)
         action = pure_pursuit(track, st.x, st.y, st.yaw, speed=1.2, lateral=lateral, lookahead=0.45)
-        _, _, term, trunc, info = env.step(env.action_map.encode(*action))
+        _, _, term, trunc, info = env.step(action)
         params_seen.append(info["params"])
         status = info["episode_status"]
         if term or trunc:
