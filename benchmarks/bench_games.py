@@ -133,20 +133,11 @@ def _run_baseline(revision: str, seeds: int, kind: str = "hull") -> dict[str, li
         return raw
 
 
-def _racing_arenas():  # -> MarkovGame
-    from robust_marl.games import racing_grid_game, with_hull_rewards
-
-    game = racing_grid_game(length=5)
-    r = np.stack(game.rewards)
-    # Second arena: a harsher collision penalty (-3 instead of -1) and a smaller prize (8 instead of 10).
-    alt = np.where(r < 0, 3.0 * r, 0.8 * r)
-    return with_hull_rewards(game, [[r[i], alt[i]] for i in range(2)])
-
-
 def bench_racing(samples: int) -> dict[str, object]:
-    from robust_marl.games import robust_nash_q, robust_value_iteration
+    from experiments.nash_q_racing import learn_robust_nash_q, racing_arenas
+    from robust_marl.games import robust_value_iteration
 
-    robust = _racing_arenas()
+    robust = racing_arenas()
     t0 = time.perf_counter()
     reference = robust_value_iteration(robust, tie_tol=1e-3)
     vi_seconds = time.perf_counter() - t0
@@ -159,15 +150,7 @@ def bench_racing(samples: int) -> dict[str, object]:
         "stage_gap": reference.gap,
     }
     t0 = time.perf_counter()
-    res = robust_nash_q(
-        robust,
-        samples,
-        np.random.default_rng(0),
-        alpha_exponent=0.51,
-        tie_tol=1e-3,
-        max_episode_steps=5,
-        log_every=max(1, samples // 10),
-    )
+    res = learn_robust_nash_q(robust, samples)
     seconds = time.perf_counter() - t0
     s0 = robust.start_state
     differ = [

@@ -47,7 +47,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SHARED_TIE = 0.02
 
 
-def _racing_arenas():  # -> MarkovGame
+def racing_arenas():  # -> MarkovGame
+    """The 5-cell racing grid game in two arenas: its own rewards and a harsher one."""
     from robust_marl.games import racing_grid_game, with_hull_rewards
 
     game = racing_grid_game(length=5)
@@ -121,11 +122,13 @@ def _margins(game, ref) -> dict[str, object]:
     }
 
 
-def _trajectory(game, ref, default_ref, samples: int) -> dict[str, object]:
+def learn_robust_nash_q(game, samples: int):  # -> GameSolution
+    """Robust Nash-Q on the racing arenas as this experiment runs it: step sizes
+    ``n^-0.51``, ties within 1e-3 (the default reference's), episodes of at most 5 steps,
+    seed 0, ten logged points."""
     from robust_marl.games import robust_nash_q
 
-    t0 = time.process_time()
-    res = robust_nash_q(
+    return robust_nash_q(
         game,
         samples,
         np.random.default_rng(0),
@@ -134,6 +137,11 @@ def _trajectory(game, ref, default_ref, samples: int) -> dict[str, object]:
         max_episode_steps=5,
         log_every=max(1, samples // 10),
     )
+
+
+def _trajectory(game, ref, default_ref, samples: int) -> dict[str, object]:
+    t0 = time.process_time()
+    res = learn_robust_nash_q(game, samples)
     return {
         "samples": samples,
         "cpu_seconds": round(time.process_time() - t0, 2),
@@ -230,7 +238,7 @@ def main() -> None:
     args = parser.parse_args()
     from robust_marl.games import robust_value_iteration
 
-    game = _racing_arenas()
+    game = racing_arenas()
     sizes = [int(v) for v in args.sizes.split(",")]
     equilibria, ref = _equilibria(game)
     default_ref = robust_value_iteration(game, tie_tol=1e-3).values

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from benchmarks.bench_track_load import wavy_loop
 from racing.sim import track as track_module
 from racing.sim.track import (
     MAX_ROWS,
@@ -19,19 +20,6 @@ from racing.sim.track import (
     unknown_track_message,
 )
 from tests.paths import DEEPRACER_ROUTES as ROUTES
-
-
-def _wavy_loop(rows: int, width: float = 1.07) -> np.ndarray:
-    """A closed counter-clockwise (rows, 6) route: a 60 x 40 m ellipse with a wiggle."""
-    theta = np.linspace(0.0, 2.0 * np.pi, rows)
-    radius = 1.0 + 0.1 * np.sin(3.0 * theta)
-    center = np.stack([60.0 * radius * np.cos(theta), 40.0 * radius * np.sin(theta)], axis=1)
-    center[-1] = center[0]
-    tangent = np.gradient(center, axis=0)
-    tangent[0] = tangent[-1] = center[1] - center[-2]
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    left = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    return np.concatenate([center, center + 0.5 * width * left, center - 0.5 * width * left], 1)
 
 
 def _ray_distance_all_pairs(
@@ -66,7 +54,7 @@ def test_half_widths_equal_the_all_pairs_search(name: str) -> None:
 def test_a_200k_row_track_loads(tmp_path: Path) -> None:
     rows = 200_000
     path = tmp_path / "dense.npy"
-    np.save(path, _wavy_loop(rows))
+    np.save(path, wavy_loop(rows))
     track = load_track(path)
     assert track.closed and len(track.center) == rows
     # The borders are 0.535 m either side along the generator's normal.
@@ -83,7 +71,7 @@ def test_a_200k_row_track_loads(tmp_path: Path) -> None:
 
 def test_a_header_claiming_more_than_the_file_holds_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "huge.npy"
-    np.save(path, _wavy_loop(100))
+    np.save(path, wavy_loop(100))
     data = path.read_bytes()
     header_end = data.index(b"\n") + 1
     header = data[: header_end - 1].replace(b"(100, 6)", b"(10000000000, 6)").rstrip(b" ")
@@ -94,7 +82,7 @@ def test_a_header_claiming_more_than_the_file_holds_is_refused(tmp_path: Path) -
         TrackFormatError, match=f"10,000,000,000 rows; a route has at most {MAX_ROWS:,}"
     ):
         load_track(path)
-    np.save(path, _wavy_loop(100))
+    np.save(path, wavy_loop(100))
     path.write_bytes(path.read_bytes()[:-480])  # ten rows short
     with pytest.raises(
         TrackFormatError, match=r"needs 4,800 bytes of data, the file has 4,320"
@@ -104,7 +92,7 @@ def test_a_header_claiming_more_than_the_file_holds_is_refused(tmp_path: Path) -
 
 
 def test_a_loop_saved_without_its_closing_row_is_closed_with_a_warning(tmp_path: Path) -> None:
-    loop = _wavy_loop(600)
+    loop = wavy_loop(600)
     path = tmp_path / "unclosed.npy"
     np.save(path, loop[:-1])
     with pytest.warns(TrackWarning, match=r"first and last rows are [\d.]+ cm apart.*closed loop"):
