@@ -13,6 +13,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+from tests.paths import REPO
+
 # Small enough to run in seconds, large enough to log, evaluate and checkpoint.
 TINY_PPO = [
     "learner.num_envs=2",
@@ -102,12 +104,13 @@ def run_files(root: Path) -> dict[str, bytes]:
 
 def train_demo_process(out: Path, overrides: list[str]) -> subprocess.Popen[str]:
     """``race train --preset demo`` into ``out`` in a process of its own (to hold its
-    lock or stop it while a test watches), with this checkout first on the path."""
+    lock or stop it while a test watches), run from this checkout and with it first on
+    the path."""
     return subprocess.Popen(
         [sys.executable, "-m", "racing.experiment.cli", "train", "--preset", "demo", "--out",
          str(out), "--no-progress", *sets(overrides)],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env={**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1])},
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
     )  # fmt: skip
 
 

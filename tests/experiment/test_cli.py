@@ -16,7 +16,15 @@ import torch
 
 from racing.experiment.cli.main import main
 from robust_marl.common.checkpoint import load_checkpoint
-from tests.budgets import TINY_MADDPG, TINY_MAPPO, TINY_PPO, read_csv, sets
+from tests.budgets import (
+    TINY_MADDPG,
+    TINY_MAPPO,
+    TINY_PPO,
+    read_csv,
+    sets,
+    train_demo,
+    train_demo_process,
+)
 from tests.paths import REPO
 
 PRESETS = {
@@ -196,19 +204,9 @@ def test_init_from_copies_the_model_and_a_mismatch_is_one_line(
     demo_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "warm"
-    args = [
-        "train",
-        "--preset",
-        "demo",
-        "--out",
-        str(out),
-        "--no-progress",
-        "--init-from",
-        str(demo_run),
-    ]
     # One rollout at a learning rate of 1e-30: the weights stay, to 1e-12, the loaded ones.
     warm = [*TINY_PPO, "env.track=reinvent2018", "train.total_steps=1", "learner.lr=1e-30"]
-    assert main([*args, *sets(warm)]) == 0
+    assert train_demo(out, "--init-from", str(demo_run), overrides=warm) == 0
     # A run directory warm-starts from its best evaluated checkpoint (the demo run has one).
     assert (demo_run / "checkpoints" / "best.pt").is_file()
     src = load_checkpoint(demo_run / "checkpoints" / "best.pt")["state"]["modules"]["net"]
@@ -257,25 +255,7 @@ def test_sigterm_saves_a_checkpoint_and_resume_continues_from_it(
         "train.checkpoint_every=64",
         "eval.max_steps=30",
     ]
-    cmd = [
-        sys.executable,
-        "-m",
-        "racing.experiment.cli",
-        "train",
-        "--preset",
-        "demo",
-        "--out",
-        str(out),
-        "--no-progress",
-    ]
-    proc = subprocess.Popen(
-        [*cmd, *sets(overrides)],
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONPATH": str(REPO)},
-    )
+    proc = train_demo_process(out, overrides)
     ckpt = out / "checkpoints" / "last.pt"
     deadline = time.monotonic() + 90
 
