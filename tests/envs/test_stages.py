@@ -356,7 +356,7 @@ def _stage1_trajectory(avoid: bool) -> tuple[list[dict[str, Any]], str]:
     for _ in range(1500):
         st = core.world.car_state(0)
         action = pure_pursuit(track, st.x, st.y, st.yaw, speed=1.2, lateral=lateral, lookahead=0.45)
-        _, _, term, trunc, info = env.step(action)
+        _, _, term, trunc, info = env.step(env.action_map.encode(*action))
         params_seen.append(info["params"])
         status = info["episode_status"]
         if term or trunc:
