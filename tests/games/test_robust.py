@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.optimize import linprog, minimize
+from scipy.optimize import linprog
 
 from robust_marl.games import (
     BallSet,
@@ -21,6 +21,7 @@ from robust_marl.games import (
     solve_robust_nash,
     solve_robust_zero_sum,
 )
+from tests.games.checks import ball_max, hull_maxmin, same_profile
 
 
 def _lp_best_response_value(
@@ -37,18 +38,7 @@ def _lp_best_response_value(
     s = game.sets[player]
     if isinstance(s, HullSet):
         mats = s.vertices if player == 0 else np.swapaxes(s.vertices, 1, 2)
-        vecs = mats @ other
-        k, m = vecs.shape
-        res = linprog(
-            np.r_[np.zeros(m), -1.0],
-            A_ub=np.c_[-vecs, np.ones(k)],
-            b_ub=np.zeros(k),
-            A_eq=np.r_[np.ones(m), 0.0][None],
-            b_eq=[1.0],
-            bounds=[(0, None)] * m + [(None, None)],
-            method="highs",
-        )
-        return float(-res.fun)
+        return hull_maxmin(mats @ other)
     assert isinstance(s, BoxSet)
     lo = s.lower if player == 0 else s.lower.T
     hi = s.upper if player == 0 else s.upper.T
@@ -68,24 +58,8 @@ def _ball_best_response_value(
     assert isinstance(s, BallSet)
     other = profile[1 - player]
     center = s.center if player == 0 else s.center.T
-    c = center @ other
-
-    def neg(x: np.ndarray) -> float:
-        return -(float(c @ x) - s.radius * float(np.linalg.norm(np.outer(x, other))))
-
-    m = c.size
-    best = -np.inf
-    for start in [np.full(m, 1.0 / m), *np.eye(m)]:
-        res = minimize(
-            neg,
-            start,
-            method="SLSQP",
-            bounds=[(0, 1)] * m,
-            constraints=[{"type": "eq", "fun": lambda x: x.sum() - 1.0}],
-            options={"ftol": 1e-14, "maxiter": 500},
-        )
-        best = max(best, -float(res.fun))
-    return best
+    # |x y^T| = |x| |y|: the worst case costs radius * |y| * |x|.
+    return ball_max(center @ other, s.radius * float(np.linalg.norm(other)))
 
 
 def _random_robust_games(kind: str, count: int, seed: int) -> list[RobustMatrixGame]:
@@ -140,14 +114,7 @@ def test_uniform_box_oracle_shifts_values_only() -> None:
         plain = solve_nash(nominal)
         assert len(robust.equilibria) == len(plain.equilibria)
         for e in plain.equilibria:
-            match = [
-                f
-                for f in robust.equilibria
-                if all(
-                    np.allclose(s, t, atol=1e-9)
-                    for s, t in zip(e.strategies, f.strategies, strict=True)
-                )
-            ]
+            match = [f for f in robust.equilibria if same_profile(e.strategies, f.strategies, 1e-9)]
             assert match, "box equilibrium set differs from the nominal one"
             np.testing.assert_allclose(match[0].values, e.values - r, atol=1e-10)
 
@@ -183,12 +150,7 @@ def test_shrinking_sets_give_nominal_equilibrium() -> None:
             res = solve_robust_nash(g)
             assert res.converged
             match = [
-                e
-                for e in plain.equilibria
-                if all(
-                    np.allclose(s, t, atol=1e-8)
-                    for s, t in zip(res.strategies, e.strategies, strict=True)
-                )
+                e for e in plain.equilibria if same_profile(res.strategies, e.strategies, 1e-8)
             ]
             assert match, "robust equilibrium of a singleton set is not a nominal equilibrium"
             np.testing.assert_allclose(res.values, match[0].values, atol=1e-9)

@@ -6,7 +6,6 @@ from itertools import product
 
 import numpy as np
 import pytest
-from scipy.optimize import linprog, minimize
 
 from robust_marl.games import (
     BallSet,
@@ -20,6 +19,7 @@ from robust_marl.games import (
     solve_robust_nash,
     solve_robust_nash_n_player,
 )
+from tests.games.checks import ball_max, hull_maxmin
 
 
 def _deviation(arr: np.ndarray, prof: tuple[np.ndarray, ...], player: int) -> np.ndarray:
@@ -36,33 +36,14 @@ def _independent_gain(game: RobustMatrixGame, player: int, prof: tuple[np.ndarra
     joint = np.einsum("a,b,c->abc", *prof)
     if isinstance(s, HullSet):
         vecs = np.stack([_deviation(v, prof, player) for v in s.vertices])
-        k, m = vecs.shape
-        res = linprog(
-            np.r_[np.zeros(m), -1.0],
-            A_ub=np.c_[-vecs, np.ones(k)],
-            b_ub=np.zeros(k),
-            A_eq=np.r_[np.ones(m), 0.0][None],
-            b_eq=[1.0],
-            bounds=[(0, None)] * m + [(None, None)],
-        )
-        return float(-res.fun) - float(np.min(np.tensordot(s.vertices, joint, axes=3)))
+        return hull_maxmin(vecs) - float(np.min(np.tensordot(s.vertices, joint, axes=3)))
     if isinstance(s, BoxSet):
         dev = _deviation(s.lower, prof, player)
         return float(dev.max()) - float(np.sum(s.lower * joint))
     assert isinstance(s, BallSet)
     c = _deviation(s.center, prof, player)
     lam = s.radius * np.prod([np.linalg.norm(prof[j]) for j in range(3) if j != player])
-    best = -np.inf
-    for start in [np.full(c.size, 1.0 / c.size), *np.eye(c.size)]:
-        res = minimize(
-            lambda x: -(float(c @ x) - lam * float(np.linalg.norm(x))),
-            start,
-            method="SLSQP",
-            bounds=[(0, 1)] * c.size,
-            constraints=[{"type": "eq", "fun": lambda x: x.sum() - 1.0}],
-            options={"ftol": 1e-14, "maxiter": 500},
-        )
-        best = max(best, -float(res.fun))
+    best = ball_max(c, lam)
     worst = float(np.sum(s.center * joint)) - s.radius * float(np.linalg.norm(joint))
     return best - worst
 
