@@ -59,21 +59,7 @@ def reference_frame(
     rgb = rgba[:, :, :3]
     seg = seg & ((1 << 24) - 1)
     seg[rgba[:, :, 3] == 0] = -1
-    lut = {-1: fc.CLASS_SKY}
-    kinds = {
-        "ground": fc.CLASS_GROUND,
-        "road": fc.CLASS_ROAD,
-        "border": fc.CLASS_BORDER,
-        "centerline": fc.CLASS_CENTERLINE,
-    }
-    for kind, ids in world.scene_bodies.items():
-        for body in ids:
-            lut[body] = kinds[kind]
-    for body in (*world.box_ids, *world.car_ids):
-        lut[body] = fc.CLASS_OBJECT
-    labels = np.full(seg.shape, fc.CLASS_SKY, dtype=np.uint8)
-    for body, cls in lut.items():
-        labels[seg == body] = cls
+    labels = fc.true_classes(world, seg)
     return np.ascontiguousarray(rgb), labels
 
 

@@ -85,6 +85,7 @@ __all__ = [
     "FastCamera",
     "face_intensity",
     "shade_rgb",
+    "true_classes",
 ]
 
 LIGHT_DIRECTION = (0.3, 0.2, 1.0)  # as passed to getCameraImage by BulletCamera
@@ -95,6 +96,26 @@ SKY_VALUE = 255
 
 # Class ids of the label images (render_labels): what each pixel shows.
 CLASS_SKY, CLASS_GROUND, CLASS_ROAD, CLASS_BORDER, CLASS_CENTERLINE, CLASS_OBJECT = range(6)
+#: The class of each part of the scene (``World.scene_bodies``' keys).
+SCENE_CLASSES = {
+    "ground": CLASS_GROUND,
+    "road": CLASS_ROAD,
+    "border": CLASS_BORDER,
+    "centerline": CLASS_CENTERLINE,
+}
+
+
+def true_classes(world: World, seg: NDArray[np.int64]) -> NDArray[np.uint8]:
+    """Each pixel's class from PyBullet's segmentation buffer of the same view (the
+    body each pixel shows; ``BulletCamera.capture``): the ground truth that
+    :meth:`FastCamera.render_labels` is measured against. Boxes and cars are objects;
+    a pixel that shows no body is sky."""
+    labels = np.full(seg.shape, CLASS_SKY, dtype=np.uint8)
+    for part, ids in world.scene_bodies.items():
+        labels[np.isin(seg, ids)] = SCENE_CLASSES[part]
+    labels[np.isin(seg, [*world.box_ids, *world.car_ids])] = CLASS_OBJECT
+    return labels
+
 
 _TEXEL = 0.01  # metres per texel of the coverage textures
 _SUPERSAMPLE = 8  # rasterisation sub-texels per texel side (edges to about 1 mm)

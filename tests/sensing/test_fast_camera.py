@@ -45,17 +45,8 @@ def _reference_labels(w: World, cfg: CameraConfig) -> tuple[np.ndarray, np.ndarr
     rgba, seg = cam.capture(w, eye, forward, segmentation=True)
     assert seg is not None
     rgb = rgba[:, :, :3]
-    labels = np.full(seg.shape, fc.CLASS_SKY, dtype=np.uint8)
-    kinds = {
-        "ground": fc.CLASS_GROUND,
-        "road": fc.CLASS_ROAD,
-        "border": fc.CLASS_BORDER,
-        "centerline": fc.CLASS_CENTERLINE,
-    }
-    for kind, ids in w.scene_bodies.items():
-        labels[np.isin(seg, ids)] = kinds[kind]
-    labels[np.isin(seg, [*w.box_ids, *w.car_ids])] = fc.CLASS_OBJECT
-    return cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY), labels
+    gray = cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2GRAY)
+    return gray, fc.true_classes(w, seg)
 
 
 @pytest.mark.parametrize(
