@@ -33,8 +33,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
+from robust_marl.common.wrappers import ParallelEnvWrapper
 from robust_marl.errors import ConfigError
 
 SCENARIOS: dict[str, tuple[str, ...]] = {
@@ -89,7 +89,7 @@ def make_mpe(scenario: str, **kwargs: Any) -> Any:
     return mod.parallel_env(continuous_actions=True, **kwargs)
 
 
-class MPETerms(ParallelEnv):
+class MPETerms(ParallelEnvWrapper):
     """An ``mpe2`` scenario whose infos carry named reward terms (module docstring).
 
     ``weights`` is the env's reward as a term weighting (default: mpe2's own,
@@ -110,9 +110,7 @@ class MPETerms(ParallelEnv):
             raise ConfigError(f"unknown mpe scenario {scenario!r}; use one of {sorted(SCENARIOS)}")
         self.scenario = scenario
         self.term_names = SCENARIOS[scenario]
-        self.env = make_mpe(scenario, **kwargs)
-        self.possible_agents = list(self.env.possible_agents)
-        self.agents: list[str] = []
+        super().__init__(make_mpe(scenario, **kwargs))
         base = dict(MPE_NOMINAL[scenario] if weights is None else weights)
         self.weights = {a: self._check(base, "weights") for a in self.possible_agents}
         for a, w in (agent_weights or {}).items():
@@ -127,18 +125,6 @@ class MPETerms(ParallelEnv):
         if unknown:
             raise ConfigError(f"{what}: unknown term(s) {unknown}; terms are {self.term_names}")
         return {k: float(w.get(k, 0.0)) for k in self.term_names}
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        """The mpe2 env's observation space of the agent."""
-        return self.env.observation_space(agent)
-
-    def action_space(self, agent: str) -> spaces.Space:
-        """The mpe2 env's action space of the agent."""
-        return self.env.action_space(agent)
-
-    def state(self) -> np.ndarray:
-        """The mpe2 env's global state, as float32 (for centralised critics)."""
-        return np.asarray(self.env.state(), np.float32)
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
@@ -164,7 +150,3 @@ class MPETerms(ParallelEnv):
             out_infos[a] = {**infos.get(a, {}), "reward_terms": table}
         self.agents = list(self.env.agents)
         return obs, rewards, terms, truncs, out_infos
-
-    def close(self) -> None:
-        """Close the mpe2 env."""
-        self.env.close()

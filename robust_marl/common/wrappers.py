@@ -89,7 +89,34 @@ NOISE_STREAM_TAG = 0x5EED
 CLEAN_KEY = "reward_clean"
 
 
-class RewardNoise(ParallelEnv):
+class ParallelEnvWrapper(ParallelEnv):
+    """A ParallelEnv around another one (``self.env``): its agents, spaces, global
+    state and closing are the wrapped env's; a subclass changes what a step says
+    (rewards, infos)."""
+
+    def __init__(self, env: ParallelEnv) -> None:
+        self.env = env
+        self.possible_agents = list(env.possible_agents)
+        self.agents: list[str] = []
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        """The wrapped env's observation space of the agent."""
+        return self.env.observation_space(agent)
+
+    def action_space(self, agent: str) -> spaces.Space:
+        """The wrapped env's action space of the agent."""
+        return self.env.action_space(agent)
+
+    def state(self) -> np.ndarray:
+        """The wrapped env's global state, as float32 (for centralised critics)."""
+        return np.asarray(self.env.state(), np.float32)
+
+    def close(self) -> None:
+        """Close the wrapped env."""
+        self.env.close()
+
+
+class RewardNoise(ParallelEnvWrapper):
     """Each agent's reward ``R`` replaced by ``R + lam * z``, ``z`` a standard normal
     truncated to ``[-width, width]``: the noisy reward lies in ``[R - width*lam,
     R + width*lam]``, that interval is the noise's support (the uncertainty set a
@@ -124,12 +151,10 @@ class RewardNoise(ParallelEnv):
             raise ConfigError(f"RewardNoise: lam must be finite and >= 0, got {lam}")
         if not (np.isfinite(width) and width > 0):
             raise ConfigError(f"RewardNoise: width must be finite and > 0, got {width}")
-        self.env = env
+        super().__init__(env)
         self.lam = float(lam)
         self.width = float(width)
         self.terms_key = terms_key
-        self.possible_agents = list(env.possible_agents)
-        self.agents: list[str] = []
         self._lo, self._hi = float(ndtr(-self.width)), float(ndtr(self.width))
         self._rng = self._stream(seed)
         space = getattr(env, "state_space", None)
@@ -145,18 +170,6 @@ class RewardNoise(ParallelEnv):
     def radius(self) -> float:
         """Half-width of the noise's support, ``width * lam``."""
         return self.width * self.lam
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        """The wrapped env's observation space of the agent."""
-        return self.env.observation_space(agent)
-
-    def action_space(self, agent: str) -> spaces.Space:
-        """The wrapped env's action space of the agent."""
-        return self.env.action_space(agent)
-
-    def state(self) -> np.ndarray:
-        """The wrapped env's global state, as float32."""
-        return np.asarray(self.env.state(), np.float32)
 
     def sample(self, clean: float) -> float:
         """One noisy reward around ``clean`` from this env's stream."""
@@ -191,7 +204,3 @@ class RewardNoise(ParallelEnv):
             info[self.terms_key] = {"reward": noisy[a], "offset": 1.0}
         self.agents = list(self.env.agents)
         return obs, noisy, terms, truncs, out_infos
-
-    def close(self) -> None:
-        """Close the wrapped env."""
-        self.env.close()
