@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -10,17 +12,19 @@ from racing.envs.object_features import ObjectFeatures
 from racing.sensing.features import CAR_FEATURE_DIM
 
 
-def test_the_nearest_boxes_ahead_are_reported_along_the_track_and_across_it() -> None:
-    base = make_env(
+def oval_with_boxes(*positions: tuple[float, str]) -> Any:
+    """The state-vector oval race from its start line, boxes at ``(lap %, lane)``."""
+    return make_env(
         "object_avoidance",
         track="oval",
         observation="state",
         random_start=False,
-        obstacles={
-            "placement": "explicit",
-            "positions": [[10.0, "inner"], [20.0, "outer"], [70.0, "inner"]],
-        },
+        obstacles={"placement": "explicit", "positions": [list(p) for p in positions]},
     )
+
+
+def test_the_nearest_boxes_ahead_are_reported_along_the_track_and_across_it() -> None:
+    base = oval_with_boxes((10.0, "inner"), (20.0, "outer"), (70.0, "inner"))
     env = ObjectFeatures(base, k=2, horizon=4.0)
     obs, _ = env.reset(seed=0)
     assert obs.shape == (CAR_FEATURE_DIM + 6,) and env.observation_space.contains(obs)
@@ -39,13 +43,7 @@ def test_the_nearest_boxes_ahead_are_reported_along_the_track_and_across_it() ->
 
 
 def test_no_box_within_the_horizon_gives_empty_slots() -> None:
-    base = make_env(
-        "object_avoidance",
-        track="oval",
-        observation="state",
-        random_start=False,
-        obstacles={"placement": "explicit", "positions": [[60.0, "inner"]]},
-    )
+    base = oval_with_boxes((60.0, "inner"))
     env = ObjectFeatures(base, k=2, horizon=2.0)
     obs, _ = env.reset(seed=0)
     assert obs[CAR_FEATURE_DIM:].tolist() == [1.0, 0.0, 0.0, 1.0, 0.0, 0.0]
@@ -64,15 +62,8 @@ def test_the_camera_view_drops_the_boxes_beside_the_car() -> None:
     ones ahead, none of those beside the car as it passes them."""
     from racing.drivers.pure_pursuit import pure_pursuit
 
-    def race() -> ObjectFeatures:
-        base = make_env(
-            "object_avoidance",
-            track="oval",
-            observation="state",
-            random_start=False,
-            obstacles={"placement": "explicit", "positions": [[12.0, "inner"], [40.0, "outer"]]},
-        )
-        return base
+    def race() -> Any:
+        return oval_with_boxes((12.0, "inner"), (40.0, "outer"))
 
     track_env = ObjectFeatures(race(), k=2, horizon=4.0, view="track")
     camera_env = ObjectFeatures(race(), k=2, horizon=4.0, view="camera")

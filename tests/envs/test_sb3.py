@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 import pytest
@@ -64,19 +65,27 @@ def test_sb3_ppo_runs_on_the_env_and_its_vector_envs() -> None:
         vec.close()
 
 
-def test_supersuit_vector_path_over_the_multicar_env() -> None:
-    """The README's recipe: DepartedAgentPadding, MarkovVectorEnv, then concat_vec_envs_v1."""
+def two_padded_copies(env: Any) -> Any:
+    """The README's recipe: two copies of a multi-car env as one SB3 vector env of its
+    cars (DepartedAgentPadding, MarkovVectorEnv, then concat_vec_envs_v1)."""
     import supersuit as ss
     from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 
-    from racing.envs.multicar_env import MultiCarRaceEnv
     from racing.envs.padding import DepartedAgentPadding
+
+    return ss.concat_vec_envs_v1(
+        MarkovVectorEnv(DepartedAgentPadding(env)), 2, num_cpus=1, base_class="stable_baselines3"
+    )
+
+
+def test_supersuit_vector_path_over_the_multicar_env() -> None:
+    """The README's recipe: DepartedAgentPadding, MarkovVectorEnv, then concat_vec_envs_v1."""
+
+    from racing.envs.multicar_env import MultiCarRaceEnv
 
     env = MultiCarRaceEnv("oval", num_cars=2, observation="state", max_steps=40)
     # concat_vec_envs_v1 copies the env by pickling it: each copy gets its own client.
-    vec = ss.concat_vec_envs_v1(
-        MarkovVectorEnv(DepartedAgentPadding(env)), 2, num_cpus=1, base_class="stable_baselines3"
-    )
+    vec = two_padded_copies(env)
     obs = vec.reset()
     assert obs.shape == (4, env.observation_space("car_0").shape[0])
     done = 0
@@ -90,8 +99,6 @@ def test_supersuit_vector_path_over_the_multicar_env() -> None:
 def test_supersuit_vector_path_on_a_real_track_where_cars_leave_one_by_one() -> None:
     """On reInvent2019_track the two cars leave the race at different steps: SuperSuit
     3.11.0's MarkovVectorEnv then needs the departed slot padded (DepartedAgentPadding)."""
-    import supersuit as ss
-    from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 
     from racing.envs.multicar_env import MultiCarRaceEnv
     from racing.envs.padding import DepartedAgentPadding
@@ -114,9 +121,7 @@ def test_supersuit_vector_path_on_a_real_track_where_cars_leave_one_by_one() -> 
     assert one_left and not padded.agents
     padded.close()
     env = MultiCarRaceEnv("reInvent2019_track", num_cars=2, observation="state", max_steps=60)
-    vec = ss.concat_vec_envs_v1(
-        MarkovVectorEnv(DepartedAgentPadding(env)), 2, num_cpus=1, base_class="stable_baselines3"
-    )
+    vec = two_padded_copies(env)
     obs = vec.reset()
     assert obs.shape == (4, env.observation_space("car_0").shape[0])
     done = 0
