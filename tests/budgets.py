@@ -8,7 +8,12 @@ than from another test module.
 from __future__ import annotations
 
 import csv
+import os
+import subprocess
+import sys
 from pathlib import Path
+
+from tests.paths import REPO
 
 # Small enough to run in seconds, large enough to log, evaluate and checkpoint.
 TINY_PPO = [
@@ -95,3 +100,24 @@ def run_files(root: Path) -> dict[str, bytes]:
         for p in sorted(root.rglob("*"))
         if p.is_file() and "tensorboard" not in p.parts
     }
+
+
+def train_demo_process(out: Path, overrides: list[str]) -> subprocess.Popen[str]:
+    """``race train --preset demo`` into ``out`` in a process of its own (to hold its
+    lock or stop it while a test watches), run from this checkout and with it first on
+    the path."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "racing.experiment.cli", "train", "--preset", "demo", "--out",
+         str(out), "--no-progress", *sets(overrides)],
+        cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "PYTHONPATH": str(REPO)},
+    )  # fmt: skip
+
+
+def fine_tune(run: Path, out: Path, overrides: list[str]) -> int:
+    """``race train`` of ``run``'s own config into ``out``, warm-started from ``run``
+    (``--init-from``); its exit code."""
+    from racing.experiment.cli.main import main
+
+    return main(["train", "--preset", str(run / "config.toml"), "--out", str(out),
+                 "--no-progress", "--init-from", str(run), *sets(overrides)])  # fmt: skip
