@@ -10,7 +10,7 @@ import numpy as np
 
 from robust_marl.robust.evaluation import mean_ci95
 
-__all__ = ["grid_table", "plot_curves", "plot_scores"]
+__all__ = ["grid_table", "plot_curves", "plot_scores", "plot_settings_curves"]
 
 LABELS = {"maddpg": "MADDPG", "m3ddpg": "M3DDPG", "robust": "R-MADDPG"}
 
@@ -39,7 +39,7 @@ def grid_table(summary: Mapping[str, Any]) -> str:
         teams = [k.split("/", 1)[1] for k in first if k.startswith("clean/")]
         head = ["λ", "method", "seeds"]
         head += [f"{e} {t}" for e in ("clean", "noisy") for t in teams]
-        head += [f"− MADDPG, clean {t} (p)" for t in teams] + ["train min"]
+        head += [f"− MADDPG, clean {t} (p)" for t in teams] + ["train min", "train CPU min"]
         lines = [f"### {scen}\n", "| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
         for lam, cell in by_lam.items():
             for m, row in cell["methods"].items():
@@ -47,7 +47,7 @@ def grid_table(summary: Mapping[str, Any]) -> str:
                 cells = [lam, LABELS.get(m, m), str(len(row["seeds"]))]
                 cells += [_fmt(row.get(f"{e}/{t}")) for e in ("clean", "noisy") for t in teams]
                 cells += [_paired(pair.get(f"clean/{t}")) for t in teams]
-                cells.append(_fmt(row["train_minutes"]))
+                cells += [_fmt(row["train_minutes"]), _fmt(row.get("train_cpu_minutes"))]
                 lines.append("| " + " | ".join(cells) + " |")
         out.append("\n".join(lines) + "\n")
     return "\n".join(out)
@@ -106,6 +106,33 @@ def plot_curves(results: Sequence[Mapping[str, Any]], scenario: str, path: Path)
         ax.set_xlabel("env steps")
     axes[0][0].set_ylabel("noise-free return, good agents")
     axes[0][0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_settings_curves(runs: Mapping[str, Mapping[str, Any]], path: Path) -> None:
+    """One job's learning curve per hyper-parameter setting (``label -> result``), against
+    env steps and against training CPU seconds (spread evenly over the steps), so settings
+    with different update rates compare on what they cost."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (by_step, by_cpu) = plt.subplots(1, 2, figsize=(10, 3.8))
+    for label, r in runs.items():
+        steps = np.array([c["step"] for c in r["curve"]], float)
+        score = np.array([c["good"] for c in r["curve"]])
+        by_step.plot(steps, score, marker=".", label=label)
+        cpu = r.get("train_cpu_seconds")
+        if cpu is not None:
+            by_cpu.plot(steps * cpu / r["env_steps"], score, marker=".", label=label)
+    by_step.set_xlabel("env steps")
+    by_cpu.set_xlabel("training CPU seconds (pro rata)")
+    by_step.set_ylabel("noise-free return (10 episodes)")
+    for ax in (by_step, by_cpu):
+        ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

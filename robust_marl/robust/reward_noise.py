@@ -198,9 +198,11 @@ def train_noise_job(name: str, seed: int, s: NoiseSettings) -> dict[str, Any]:
         return team_scores(ev["clean"])
 
     curve = EvalCallback(curve_point, every=s.curve_every)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     train(learner, env, s.steps, callbacks=[curve])
     train_s = time.perf_counter() - t0
+    # CPU seconds as well as wall: on a shared machine only the former measures the job.
+    train_cpu = time.process_time() - c0
     if s.out:
         learner.save(job_dir(s.out, name, seed) / "final.pt", include_buffer=False)
     ev = evaluate_noisy(learner, make_noisy_env(scenario, lam, s.width), s.eval_episodes,
@@ -211,7 +213,8 @@ def train_noise_job(name: str, seed: int, s: NoiseSettings) -> dict[str, Any]:
         "per_agent": {k: {a: float(np.mean(v)) for a, v in ev[k].items()} for k in ("clean", "noisy")},
         "curve": [{"step": st, **{k.removeprefix("eval/"): v for k, v in r.items()}}
                   for st, r in curve.history],
-        "train_seconds": train_s, "updates": learner.updates, "env_steps": learner.global_step,
+        "train_seconds": train_s, "train_cpu_seconds": train_cpu, "updates": learner.updates,
+        "env_steps": learner.global_step,
     }  # fmt: skip
 
 
@@ -236,6 +239,8 @@ def summarise_grid(
                 f"{e}/{t}": mean_ci95([r[e][t] for r in runs.values()]) for e, t in keys
             }
             row["train_minutes"] = mean_ci95([r["train_seconds"] / 60 for r in runs.values()])
+            cpu = [r["train_cpu_seconds"] / 60 for r in runs.values() if "train_cpu_seconds" in r]
+            row["train_cpu_minutes"] = mean_ci95(cpu) if len(cpu) == len(runs) else None
             row["seeds"] = sorted(runs)
             cell["methods"][m] = row
         ref = by_method.get(reference, {})

@@ -101,10 +101,14 @@ def test_summarise_grid_pairs_seeds_against_maddpg() -> None:
         for algo, score in (("maddpg", m_score), ("robust", r_score)):
             runs.append({"scenario": "s", "lam": 1.0, "algo": algo, "seed": seed,
                          "clean": {"good": score}, "noisy": {"good": score - 0.1},
-                         "train_seconds": 60.0})  # fmt: skip
+                         "train_seconds": 60.0, "train_cpu_seconds": 30.0})  # fmt: skip
     cell = summarise_grid(runs)["s"]["1"]
     assert cell["methods"]["maddpg"]["clean/good"]["mean"] == pytest.approx(1.0)
     diff = cell["paired"]["robust"]["clean/good"]["diff"]
     assert diff["mean"] == pytest.approx(1.0) and diff["n"] == 3
     assert "maddpg" not in cell["paired"]
     assert cell["methods"]["robust"]["train_minutes"]["mean"] == pytest.approx(1.0)
+    assert cell["methods"]["robust"]["train_cpu_minutes"]["mean"] == pytest.approx(0.5)
+    # Runs from before CPU time was recorded: no CPU figure rather than a partial one.
+    del runs[0]["train_cpu_seconds"]
+    assert summarise_grid(runs)["s"]["1"]["methods"]["maddpg"]["train_cpu_minutes"] is None
