@@ -121,13 +121,13 @@ def plot_settings_curves(runs: Mapping[str, Mapping[str, Any]], path: Path) -> N
     import matplotlib.pyplot as plt
 
     fig, (by_step, by_cpu) = plt.subplots(1, 2, figsize=(10, 3.8))
-    for label, r in runs.items():
+    for k, (label, r) in enumerate(runs.items()):
         steps = np.array([c["step"] for c in r["curve"]], float)
         score = np.array([c["good"] for c in r["curve"]])
-        by_step.plot(steps, score, marker=".", label=label)
+        by_step.plot(steps, score, marker=".", color=f"C{k}", label=label)
         cpu = r.get("train_cpu_seconds")
         if cpu is not None:
-            by_cpu.plot(steps * cpu / r["env_steps"], score, marker=".", label=label)
+            by_cpu.plot(steps * cpu / r["env_steps"], score, marker=".", color=f"C{k}", label=label)
     by_step.set_xlabel("env steps")
     by_cpu.set_xlabel("training CPU seconds (pro rata)")
     by_step.set_ylabel("noise-free return (10 episodes)")
