@@ -5,8 +5,8 @@ results go to ``OUT/<scenario>/lam<lambda>/<method>_s<seed>/result.json`` and a 
 with the same ``--out`` skips the finished jobs. ``--summarise-only`` rebuilds
 ``summary.json``, ``table.md`` and the figures from what is there.
 
-    python -m experiments.mpe_noise_experiment --scenarios simple_spread simple_adversary \\
-        --lams 0.5 1 2 --seeds 3 --steps 15000 --jobs 2 --out runs/mpe_noise
+    python -m experiments.mpe_noise_experiment --scenarios simple_spread --lams 1 --seeds 5 \\
+        --steps 20000 --curve-every 2000 --jobs 1 --out runs/mpe_noise_20k
 """
 
 from __future__ import annotations
@@ -38,13 +38,15 @@ def main() -> None:
     p.add_argument("--lams", nargs="+", type=float, default=[0.5, 1.0, 2.0])
     p.add_argument("--methods", nargs="+", choices=METHODS, default=list(METHODS))
     p.add_argument("--seeds", type=int, default=5)
-    p.add_argument("--steps", type=int, default=15_000)
+    p.add_argument("--steps", type=int, default=20_000)
     p.add_argument("--width", type=float, default=2.0, help="truncation at +- width * lambda")
     p.add_argument("--jobs", type=int, default=1)
     p.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS")
-    p.add_argument("--lr", type=float, default=1e-3)
-    p.add_argument("--batch-size", type=int, default=256)
-    p.add_argument("--train-every", type=int, default=4)
+    # Lowe et al.'s learning rate and batch; an update every 10 steps, not their 100
+    # (docs/results/mpe_reward_noise.md: what learns most per CPU second here).
+    p.add_argument("--lr", type=float, default=1e-2)
+    p.add_argument("--batch-size", type=int, default=1024)
+    p.add_argument("--train-every", type=int, default=10)
     p.add_argument("--learning-starts", type=int, default=1_000)
     p.add_argument("--epsilon", type=float, default=0.01, help="M3DDPG's step on others' actions")
     p.add_argument("--eval-episodes", type=int, default=100)
