@@ -216,7 +216,7 @@ def test_sigterm_mid_update_stops_within_a_second_and_resume_continues(
     ended = time.monotonic()
     thread.join(timeout=5)
     assert rc == 128 + signal.SIGTERM and sent
-    assert ended - sent[0] < 2.0, f"stopped {ended - sent[0]:.1f} s after SIGTERM"
+    assert ended - sent[0] < 1.0, f"stopped {ended - sent[0]:.1f} s after SIGTERM"
     assert "Traceback" not in capsys.readouterr().err
     status = json.loads((out / "run.json").read_text())
     assert status["status"] == "interrupted" and status["signal"] == "SIGTERM"

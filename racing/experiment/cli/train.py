@@ -201,7 +201,8 @@ def run(args: argparse.Namespace) -> int:
         ("learning curve", run.curve),
         ("status", run.status),
     ):
-        print(f"  {label:<15}{path}")
+        if path.exists():  # a stopped run's curve is drawn when it finishes
+            print(f"  {label:<15}{path}")
     if summary.signum is not None:
         print(f"stopped by signal; continue with: race train --resume --out {out}")
         return 128 + summary.signum

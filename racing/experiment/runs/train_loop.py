@@ -292,12 +292,15 @@ def _session(
         # last complete one, and its step is where a resume continues.
         saved_step = checkpoint_step(run.checkpoint) if stopped else None
         global_step = result.global_step if saved_step is None else saved_step
-        try:
-            plot_curve(
-                log.rows, run.curve, f"{config['name']} ({entry.name}, seed {config['seed']})"
-            )
-        except OSError as exc:
-            raise RacingError(f"{run.curve}: cannot write ({exc.strerror or exc})") from exc
+        # A stop signal asks to end now: drawing the curve (matplotlib, most of a second)
+        # waits for the run that finishes; metrics.csv already holds every row.
+        if not stopped:
+            try:
+                plot_curve(
+                    log.rows, run.curve, f"{config['name']} ({entry.name}, seed {config['seed']})"
+                )
+            except OSError as exc:
+                raise RacingError(f"{run.curve}: cannot write ({exc.strerror or exc})") from exc
         previous = _read_status(run) if resume else {}
         if resume and not previous:
             say(f"{run.status}: missing or unreadable; seconds count this session only")
