@@ -39,19 +39,7 @@ from typing import Any
 
 import numpy as np
 
-TINY = [
-    "learner.num_envs=1",
-    "learner.num_steps=32",
-    "learner.num_minibatches=1",
-    "learner.update_epochs=1",
-    "train.total_steps=64",
-    "train.log_every=32",
-    "train.eval_every=32",
-    "train.checkpoint_every=32",
-    "train.eval_episodes=1",
-    "eval.episodes=1",
-    "eval.max_steps=20",
-]
+from scripts.fault_trial import TINY
 
 #: Wraps a Python snippet: an exception becomes one "module.Type: message" on stderr, rc 1.
 API = """import sys

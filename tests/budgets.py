@@ -13,6 +13,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+from scripts.fault_trial import TINY
 from tests.paths import REPO
 
 # Small enough to run in seconds, large enough to log, evaluate and checkpoint.
@@ -69,20 +70,9 @@ def read_csv(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-# One PPO rollout of 32 steps a round: the fault tests train, stop, damage and resume it.
-TINY_DEMO = [
-    "learner.num_envs=1",
-    "learner.num_steps=32",
-    "learner.num_minibatches=1",
-    "learner.update_epochs=1",
-    "train.total_steps=64",
-    "train.log_every=32",
-    "train.eval_every=32",
-    "train.checkpoint_every=32",
-    "train.eval_episodes=1",
-    "eval.episodes=1",
-    "eval.max_steps=20",
-]
+# One PPO rollout of 32 steps a round (the fault trial's budget): the fault tests train,
+# stop, damage and resume it.
+TINY_DEMO = TINY
 
 
 def train_demo(out: Path, *extra: str, overrides: list[str] = TINY_DEMO) -> int:
