@@ -122,7 +122,7 @@ def make_train_env(
             return with_object_features(config, env)
 
         worker = stats_in_subprocess(bare, reward_label(config))
-        return EpisodeRecords(make_vector_env([worker] * n, asynchronous=True), sink, guard)
+        return EpisodeRecords(make_vector_env([worker] * n, asynchronous=True), sink)
     with quiet_native_output():
         return make_vector_env([one] * n)
 

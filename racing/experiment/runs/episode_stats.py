@@ -88,12 +88,13 @@ def stats_in_subprocess(
     :class:`EpisodeRecords` around the vector env; the parent handles stop signals."""
 
     def build() -> gym.Env[Any, Any]:
-        # A worker killed by the Ctrl-C or SIGTERM meant for the parent would fail the
-        # step in flight; the parent stops, saves and closes its workers itself. (The
-        # vector env also calls this once in the parent, for the spaces: keep its handlers.)
+        # Ctrl-C reaches the whole process group: a worker it killed would fail the
+        # step in flight, so workers ignore it and the parent stops, saves and closes
+        # them. SIGTERM stays deadly: a worker only gets it when the parent terminates
+        # it. (The vector env also calls this once in the parent, for the spaces: the
+        # parent keeps its handlers.)
         if multiprocessing.parent_process() is not None:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
         with quiet_native_output():
             env = make()
         return EpisodeStats(env, None, reward_name=reward_name)
@@ -104,12 +105,17 @@ def stats_in_subprocess(
 class EpisodeRecords:
     """A vector env whose sub-envs (``EpisodeStats(env, None)`` in subprocesses) hand
     their finished episodes' records up through the step's info: appends them to
-    ``sink`` in sub-env order, so the log reads as with envs in this process."""
+    ``sink`` in sub-env order, so the log reads as with envs in this process.
 
-    def __init__(self, venv: Any, sink: list[dict[str, float]], guard: Guard | None = None) -> None:
+    A stop signal does not cut a step short here (no guard): the step in flight is
+    the workers' and takes milliseconds, and the training loop stops after it. A step
+    that an exception left half-read (a second signal) cannot be waited for, so
+    ``close`` then terminates the workers instead of asking them to close."""
+
+    def __init__(self, venv: Any, sink: list[dict[str, float]]) -> None:
         self.venv = venv
         self.sink = sink
-        self.guard = guard
+        self.broken = False
 
     def __getattr__(self, name: str) -> Any:
         if name.startswith("_"):
@@ -124,24 +130,28 @@ class EpisodeRecords:
                 self.sink.append({k: float(v[i]) for k, v in records.items() if k[0] != "_"})
         return out
 
+    def _call(self, method: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
+        try:
+            return method(*args, **kwargs)
+        except BaseException:
+            self.broken = True
+            raise
+
     def reset(self, **kwargs: Any) -> Any:
         """Reset every sub-env."""
-        with self.guard() if self.guard is not None else nullcontext():
-            return self.venv.reset(**kwargs)
+        return self._call(self.venv.reset, **kwargs)
 
     def step(self, actions: Any) -> tuple[Any, ...]:
         """Step every sub-env; collect the records of the episodes that ended."""
-        with self.guard() if self.guard is not None else nullcontext():
-            return self._collect(self.venv.step(actions))
+        return self._collect(self._call(self.venv.step, actions))
 
     def step_wait(self, **kwargs: Any) -> tuple[Any, ...]:
         """The pending step's results; collect the records of the episodes that ended."""
-        with self.guard() if self.guard is not None else nullcontext():
-            return self._collect(self.venv.step_wait(**kwargs))
+        return self._collect(self._call(self.venv.step_wait, **kwargs))
 
     def close(self) -> None:
-        """Close the vector env (and its subprocesses)."""
-        self.venv.close()
+        """Close the vector env and its subprocesses (terminated if a call broke off)."""
+        self.venv.close(terminate=self.broken)
 
 
 class ParallelEpisodeStats:
