@@ -90,11 +90,12 @@ def stats_in_subprocess(
     def build() -> gym.Env[Any, Any]:
         # Ctrl-C reaches the whole process group: a worker it killed would fail the
         # step in flight, so workers ignore it and the parent stops, saves and closes
-        # them. SIGTERM stays deadly: a worker only gets it when the parent terminates
-        # it. (The vector env also calls this once in the parent, for the spaces: the
-        # parent keeps its handlers.)
+        # them. SIGTERM ends a worker (the parent terminates it so), not the stop
+        # handler a forked worker inherits from the parent. (The vector env also calls
+        # this once in the parent, for the spaces: the parent keeps its handlers.)
         if multiprocessing.parent_process() is not None:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
+            signal.signal(signal.SIGTERM, signal.SIG_DFL)
         with quiet_native_output():
             env = make()
         return EpisodeStats(env, None, reward_name=reward_name)
