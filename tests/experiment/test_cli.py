@@ -270,7 +270,12 @@ def test_sigterm_saves_a_checkpoint_and_resume_continues_from_it(
         time.sleep(0.2)
     assert trained(), proc.communicate()[1]
     proc.send_signal(signal.SIGTERM)
-    stdout, stderr = proc.communicate(timeout=60)
+    try:
+        stdout, stderr = proc.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()  # a hung stop must fail the test, not outlive it
+        proc.communicate()
+        raise
     assert proc.returncode == 128 + signal.SIGTERM, stderr
     assert "Traceback" not in stderr
     assert "--resume" in stdout
