@@ -39,6 +39,18 @@ def wavy_loop(rows: int, width: float = 1.07) -> NDArray[np.float64]:
     return np.concatenate([center, inner, outer], axis=1)
 
 
+def figure_eight(rows: int = 204) -> NDArray[np.float64]:
+    """A closed (rows, 6) route whose centre line crosses itself (the loader refuses it)."""
+    theta = np.linspace(0.0, 2.0 * np.pi, rows)
+    center = np.stack([10.0 * np.sin(theta), 5.0 * np.sin(2.0 * theta)], axis=1)
+    tangent = np.gradient(center, axis=0)
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    left = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+    data = np.concatenate([center, center + 0.4 * left, center - 0.4 * left], axis=1)
+    data[-1] = data[0]
+    return data
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rows", type=int, nargs="+", default=[5_000, 20_000, 200_000])

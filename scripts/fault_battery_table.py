@@ -39,6 +39,7 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks.bench_track_load import figure_eight, wavy_loop
 from scripts.fault_trial import TINY
 
 #: Wraps a Python snippet: an exception becomes one "module.Type: message" on stderr, rc 1.
@@ -72,33 +73,9 @@ def _train(out: Path, *extra: str, overrides: tuple[str, ...] = ()) -> list[str]
             *_sets([*TINY, *overrides]), *extra]  # fmt: skip
 
 
-def _wavy_loop(rows: int, width: float = 1.07) -> np.ndarray:
-    """A closed (rows, 6) route: a 60 x 40 m ellipse with a wiggle."""
-    theta = np.linspace(0.0, 2.0 * np.pi, rows)
-    radius = 1.0 + 0.1 * np.sin(3.0 * theta)
-    center = np.stack([60.0 * radius * np.cos(theta), 40.0 * radius * np.sin(theta)], axis=1)
-    center[-1] = center[0]
-    tangent = np.gradient(center, axis=0)
-    tangent[0] = tangent[-1] = center[1] - center[-2]
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    left = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    return np.concatenate([center, center + 0.5 * width * left, center - 0.5 * width * left], 1)
-
-
-def _figure_eight(rows: int = 204) -> np.ndarray:
-    theta = np.linspace(0.0, 2.0 * np.pi, rows)
-    center = np.stack([10.0 * np.sin(theta), 5.0 * np.sin(2.0 * theta)], axis=1)
-    tangent = np.gradient(center, axis=0)
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    left = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    data = np.concatenate([center, center + 0.4 * left, center - 0.4 * left], axis=1)
-    data[-1] = data[0]
-    return data
-
-
 def _lying_header(path: Path) -> None:
     """A 100-row route whose .npy header claims 10^10 rows (4.9 kB on disk)."""
-    np.save(path, _wavy_loop(100))
+    np.save(path, wavy_loop(100))
     data = path.read_bytes()
     end = data.index(b"\n") + 1
     head = data[: end - 1].replace(b"(100, 6)", b"(10000000000, 6)").rstrip(b" ")
@@ -128,9 +105,9 @@ def cases(tree: Path, root: Path) -> list[Case]:
     runs = root / "runs"
     base = runs / "base"
     _lying_header(files / "huge_header.npy")
-    np.save(files / "unclosed.npy", _wavy_loop(600)[:-1])
-    np.save(files / "eight.npy", _figure_eight())
-    np.save(files / "rows20k.npy", _wavy_loop(20_000))
+    np.save(files / "unclosed.npy", wavy_loop(600)[:-1])
+    np.save(files / "eight.npy", figure_eight())
+    np.save(files / "rows20k.npy", wavy_loop(20_000))
     rewards = {
         "big.py": "    return 1e308\n",
         "none.py": "    return None\n",

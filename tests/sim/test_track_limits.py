@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from benchmarks.bench_track_load import wavy_loop
+from benchmarks.bench_track_load import figure_eight, wavy_loop
 from racing.sim import track as track_module
 from racing.sim.track import (
     MAX_ROWS,
@@ -109,13 +109,7 @@ def test_a_loop_saved_without_its_closing_row_is_closed_with_a_warning(tmp_path:
 
 @pytest.mark.parametrize("rows", [201, 204])  # crossing on a waypoint (row 0), or between
 def test_a_figure_eight_names_the_crossing_row(rows: int) -> None:
-    theta = np.linspace(0.0, 2.0 * np.pi, rows)
-    center = np.stack([10.0 * np.sin(theta), 5.0 * np.sin(2.0 * theta)], axis=1)
-    tangent = np.gradient(center, axis=0)
-    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
-    left = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
-    data = np.concatenate([center, center + 0.4 * left, center - 0.4 * left], axis=1)
-    data[-1] = data[0]
+    data = figure_eight(rows)
     with pytest.raises(
         TrackFormatError, match=r"^eight: the centre line crosses itself at row \d+"
     ):
