@@ -63,6 +63,7 @@ def test_one_command_gives_a_student_run_with_both_phases_timed(
     # Two validations (256 and 512 steps), none passed: the teacher ran its budget.
     checks = status["phases"]["teacher"]["checks"]
     assert [c["step"] for c in checks] == [256, 512]
+    assert [c["seed"] for c in checks] == [20_000, 20_001]  # each on starts of its own
     assert (
         load_checkpoint(out / "teacher" / "checkpoints" / "last.pt")["state"]["global_step"] == 512
     )
@@ -186,12 +187,36 @@ def test_a_teacher_that_cannot_see_what_the_student_needs_is_refused(
         (["distill.steps=4", "distill.iterations=8"], "at least distill.iterations"),
         (["distill.batch_size=0"], "distill.batch_size must be >= 1"),
         (["teacher.check_laps_pct=101"], "teacher.check_laps_pct must be"),
+        (["teacher.check_crashes=-1"], "teacher.check_crashes must be"),
     ],
 )
 def test_bad_pipeline_tables_are_one_line(sets_: list[str], needle: str) -> None:
     with pytest.raises(PresetError, match=needle.replace(".", r"\.")) as info:
         load_preset("stage1_camera", sets_)
     assert len(str(info.value).splitlines()) == 1
+
+
+def test_a_validation_passes_on_enough_laps_and_few_enough_crashes() -> None:
+    from racing.experiment.distill.pipeline import validation_passed
+
+    table = {"check_laps_pct": 95.0, "check_crashes": 0}
+    assert validation_passed({"laps_completed_pct": 95.0, "crashes": 0.0}, table)
+    # 19 of 20 laps is enough, but not when the 20th start ended in a box.
+    assert not validation_passed({"laps_completed_pct": 95.0, "crashes": 1.0}, table)
+    assert not validation_passed({"laps_completed_pct": 90.0, "crashes": 0.0}, table)
+    assert validation_passed({"laps_completed_pct": 95.0, "crashes": 1.0},
+                             {**table, "check_crashes": 1})  # fmt: skip
+
+
+def test_validation_episodes_that_reach_the_final_evaluations_are_one_line() -> None:
+    from racing.experiment.distill.pipeline import check_teacher
+
+    # 12 validations of 20 episodes from seed 9,800 would play seeds 9,800-10,039.
+    config = load_preset("stage1_camera", ["teacher.check_seed=9800"])
+    with pytest.raises(PresetError, match=r"seeds 9800-10039.*overlap.*10000-10019") as info:
+        check_teacher(config)
+    assert len(str(info.value).splitlines()) == 1
+    check_teacher(load_preset("stage1_camera", ["teacher.check_seed=9760"]))  # ends at 9,999
 
 
 def test_every_camera_preset_that_distils_names_a_teacher_that_can_teach_it() -> None:

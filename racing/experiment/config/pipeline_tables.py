@@ -11,9 +11,10 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
     set = []                          # more KEY=VALUE overrides for the teacher preset
     check_every = 20_480              # validate the teacher every N steps (0: never, train it all)
     check_episodes = 10               # random-start episodes per validation
-    check_laps_pct = 95.0             # a validation passes at >= this share of laps, 0 crashes
+    check_laps_pct = 95.0             # a validation passes at >= this share of laps
+    check_crashes = 0                 # and at most this many crashes
     check_times = 2                   # stop after this many passes in a row
-    check_seed = 20_000               # the validations' episode seed (never eval.seed)
+    check_seed = 20_000               # validation k plays seeds from 20_000 + k * check_episodes
 
     [distill]                         # DAgger (robust_marl.algos.distill.DAggerConfig)
     steps = 65_536
@@ -41,6 +42,7 @@ TEACHER_DEFAULTS: dict[str, Any] = {
     "check_every": 0,
     "check_episodes": 10,
     "check_laps_pct": 95.0,
+    "check_crashes": 0,
     "check_times": 2,
     "check_seed": 20_000,
 }
@@ -65,6 +67,7 @@ TEACHER_SCHEMA = Table(
         "check_every": Bounded(Scalar(int), 0),
         "check_episodes": _POS,
         "check_laps_pct": Bounded(Scalar(float), 0.0, 100.0),
+        "check_crashes": Bounded(Scalar(int), 0),
         "check_times": _POS,
         "check_seed": Bounded(Scalar(int), 0),
     }

@@ -15,12 +15,13 @@ runs three phases into one run directory::
     RUN/pipeline.json  the phases so far (the resume reads it)
 
 The teacher trains in segments of ``teacher.check_every`` steps; after each, its last
-checkpoint drives ``teacher.check_episodes`` random-start episodes of seed
-``teacher.check_seed``, and once ``teacher.check_times`` validations in a row lap at
-least ``teacher.check_laps_pct`` percent the teacher stops (else at its budget): a
-teacher that laps at 90,000 steps is not trained to 240,000. The validation seed is
-never the final evaluation's, so the episodes that chose when to stop do not score
-the result.
+checkpoint drives ``teacher.check_episodes`` random-start episodes of their own (the
+first from seed ``teacher.check_seed``, each next one after the last), and once
+``teacher.check_times`` validations in a row lap at least ``teacher.check_laps_pct``
+percent with at most ``teacher.check_crashes`` crashes the teacher stops (else at its
+budget): a teacher that laps at 90,000 steps is not trained to 240,000. The
+validations' seeds never meet the final evaluation's, so the episodes that chose when
+to stop do not score the result.
 
 Resume (``race train --resume --out RUN``, after Ctrl-C or kill -9): a finished phase
 is kept; an interrupted teacher resumes from its last checkpoint (``race train
@@ -126,7 +127,25 @@ def check_teacher(config: Mapping[str, Any]) -> dict[str, Any]:
         check_pair(t_config, config)
     except PresetError as exc:
         raise PresetError(f"{config['name']}: {where} cannot teach this student: {exc}") from exc
+    if t["preset"] and t["check_every"]:
+        checks = -(-int(t_config["train"]["total_steps"]) // int(t["check_every"]))
+        first, last = validation_seed(t, 0), validation_seed(t, checks) - 1
+        e_first = int(config["eval"]["seed"])
+        e_last = e_first + int(config["eval"]["episodes"]) - 1
+        if first <= e_last and e_first <= last:
+            raise PresetError(
+                f"{config['name']}: the teacher's validation episodes (seeds {first}-{last}, "
+                f"{checks} validations of teacher.check_episodes) overlap the final "
+                f"evaluation's (eval.seed {e_first}-{e_last}): move teacher.check_seed"
+            )
     return t_config
+
+
+def validation_seed(table: Mapping[str, Any], k: int) -> int:
+    """The first episode seed of the teacher's validation ``k`` (from 0). Each validation
+    plays starts of its own: "passed three times in a row" on one fixed set of 20 starts
+    selects a teacher for those 20, and such a teacher lapped 52 of 60 other starts."""
+    return int(table["check_seed"]) + k * int(table["check_episodes"])
 
 
 @contextmanager
@@ -282,11 +301,12 @@ def _train_teacher(
             rec["checkpoint"] = str(teacher_checkpoint(t_dir)[1])
             rec["steps"] = summary.global_step
             return None
-        scalars = _validate(t_config, last, table)
-        checks.append({"step": summary.global_step, **scalars})
+        seed = validation_seed(table, len(checks))
+        scalars = _validate(t_config, last, table, seed)
+        checks.append({"step": summary.global_step, "seed": seed, **scalars})
         state.save()
         need = int(table["check_times"])
-        passed = [c["laps_completed_pct"] >= float(table["check_laps_pct"]) for c in checks]
+        passed = [validation_passed(c, table) for c in checks]
         say(
             f"validation at {summary.global_step:,} steps: laps "
             f"{scalars['laps_completed_pct']:.0f}% of {table['check_episodes']} random starts, "
@@ -304,16 +324,26 @@ def _train_teacher(
             return None
 
 
+def validation_passed(scalars: Mapping[str, Any], table: Mapping[str, Any]) -> bool:
+    """Whether one teacher validation passes: laps on at least ``check_laps_pct`` percent
+    of its random starts and at most ``check_crashes`` crashes. The crash bound is its
+    own rule because a student copies a teacher's near misses and hits what its teacher
+    grazed: a teacher that laps 19 of 20 starts and crashes on the 20th is not ready."""
+    laps_ok = float(scalars["laps_completed_pct"]) >= float(table["check_laps_pct"])
+    return laps_ok and float(scalars["crashes"]) <= int(table["check_crashes"])
+
+
 def _validate(
-    t_config: Mapping[str, Any], ckpt: Path, table: Mapping[str, Any]
+    t_config: Mapping[str, Any], ckpt: Path, table: Mapping[str, Any], seed: int
 ) -> dict[str, float]:
-    """The teacher checkpoint's evaluation on the validation episodes (random starts)."""
+    """The teacher checkpoint's evaluation on ``teacher.check_episodes`` random starts
+    from episode seed ``seed``."""
     cfg = {**t_config, "eval": {**t_config["eval"], "random_start": True}}
     env = make_eval_env(cfg)
     try:
         learner = restore_learner(cfg, ckpt, env)
-        result = run_evaluation(learner, env, int(table["check_episodes"]),
-                                int(table["check_seed"]), str(cfg["env"]["observation"]))  # fmt: skip
+        result = run_evaluation(learner, env, int(table["check_episodes"]), seed,
+                                str(cfg["env"]["observation"]))  # fmt: skip
     finally:
         env.close()
     return eval_scalars(result)
