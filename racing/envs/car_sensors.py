@@ -66,8 +66,9 @@ class CarSensors:
             out["camera"] = self._stack.reset(i, frame) if fresh else self._stack.push(i, frame)
         if self.kind in ("state", "camera_state"):
             out["state"] = state_observation(
-                core, i, self._opts.opponent_features, self._opts.state_view
-            )
+                core, i, self._opts.opponent_features, self._opts.state_view,
+                self._opts.camera_config(),
+            )  # fmt: skip
         if self._lidar is not None:
             if fresh and i == 0:
                 self._lidar.reset(core)

@@ -79,7 +79,8 @@ class RaceSpec:
     each car, learners then bots (0 = front; stage 2 puts the learner behind its bots).
     ``state_view``: "full" state vector, or "camera": the features that place the car
     on the map or read its steering are zeroed, leaving what two camera frames show
-    (:data:`~racing.sensing.features.CAMERA_VISIBLE_FEATURES`; for teachers of camera
+    (:data:`~racing.sensing.features.CAMERA_VISIBLE_FEATURES`), and the opponent
+    features list only the cars inside the camera's view (for teachers of camera
     students).
     ``reverse_direction``: drive the track the other way round (DeepRacer's reversed
     direction: the route's rows reversed, ``params["is_reversed"]`` True).

@@ -64,3 +64,22 @@ def test_a_negative_count_is_one_line() -> None:
     assert env.observation_space.shape == (CAR_FEATURE_DIM + PER_CAR,)
     assert env.observation_space.contains(env.reset(seed=0)[0])
     env.close()
+
+
+def test_the_camera_view_lists_the_car_ahead_and_not_the_one_behind() -> None:
+    # Two cars 0.8 m apart on the grid: car 1 sees car 0 ahead through its camera,
+    # car 0 cannot see car 1 behind it, so its camera-view teacher is not told of it.
+    def race(view: str) -> tuple[np.ndarray, np.ndarray]:
+        env = make_env(
+            "multicar", track="oval", num_cars=2, observation="state", grid_spacing=0.8,
+            opponent_features=2, state_view=view, random_start=False,
+        )  # fmt: skip
+        obs, _ = env.reset(seed=0)
+        env.close()
+        return tuple(obs[a][CAR_FEATURE_DIM:].reshape(2, PER_CAR) for a in ("car_0", "car_1"))
+
+    front, back = race("full")
+    assert front[0, 3] == 1.0 and back[0, 3] == 1.0
+    front_cam, back_cam = race("camera")
+    np.testing.assert_array_equal(back_cam, back)  # the car ahead is in view: as before
+    np.testing.assert_array_equal(front_cam, [[1.0, 0.0, 0.0, 0.0]] * 2)  # behind: no car

@@ -45,7 +45,7 @@ def test_the_camera_view_is_the_same_wherever_the_car_is_on_the_map() -> None:
     env.close()
 
 
-def test_multicar_envs_take_the_view_and_keep_the_opponent_features() -> None:
+def test_multicar_envs_take_the_view_and_report_the_car_in_view() -> None:
     env = make_env(
         "multicar", track="oval", num_cars=2, observation="state", opponent_features=1,
         state_view="camera",
@@ -53,7 +53,8 @@ def test_multicar_envs_take_the_view_and_keep_the_opponent_features() -> None:
     obs, _ = env.reset(seed=0)
     own = obs["car_0"][: len(CAR_FEATURE_NAMES)]
     np.testing.assert_array_equal(own * CAMERA_VIEW_MASK, own)
-    assert obs["car_0"][len(CAR_FEATURE_NAMES) + 3] == 1.0  # the other car is still reported
+    # car_1 starts behind car_0 and sees it: the car ahead is still reported.
+    assert obs["car_1"][len(CAR_FEATURE_NAMES) + 3] == 1.0
     env.close()
 
 

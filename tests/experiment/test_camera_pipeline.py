@@ -222,7 +222,16 @@ def test_validation_episodes_that_reach_the_final_evaluations_are_one_line() -> 
 def test_every_camera_preset_that_distils_names_a_teacher_that_can_teach_it() -> None:
     from racing.experiment.distill.pipeline import check_teacher
 
-    for name in ("stage1_camera", "stage2_camera"):
+    for name in ("stage1_camera", "stage1_camera_pool", "stage2_camera"):
         config = load_preset(name)
         assert config["teacher"]["preset"] and config["distill"]["steps"] > 0
         check_teacher(config)  # raises on a pair check_pair refuses
+
+
+def test_a_camera_view_teacher_with_another_camera_is_one_line() -> None:
+    from racing.experiment.distill.pipeline import check_teacher
+
+    config = load_preset("stage2_camera", ["teacher.set=" + json.dumps(["env.camera.width=80"])])
+    with pytest.raises(PresetError, match="env.camera differs") as info:
+        check_teacher(config)
+    assert len(str(info.value).splitlines()) == 1

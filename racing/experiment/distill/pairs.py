@@ -63,6 +63,13 @@ def check_pair(teacher: Mapping[str, Any], student: Mapping[str, Any]) -> None:
             f"race distill: env.state_view differs between teacher ({t_state!r}) and student "
             f"({s_state!r}): the teacher must read the state it learned from"
         )
+    t_cam, s_cam = (c["env"].get("camera") for c in (teacher, student))
+    if t_state == "camera" and t_cam != s_cam:
+        # What a camera-view teacher was told it sees is set by its env.camera.
+        raise PresetError(
+            f"race distill: env.camera differs between the camera-view teacher ({t_cam!r}) "
+            f"and its student ({s_cam!r}): the teacher must have seen what the student sees"
+        )
     t_k = int(teacher["env"].get("object_features", 0))
     s_k = int(student["env"].get("object_features", 0))
     if student["learner"].get("critic_obs") == "state" and s_k != t_k:
