@@ -232,6 +232,6 @@ def test_a_camera_view_teacher_with_another_camera_is_one_line() -> None:
     from racing.experiment.distill.pipeline import check_teacher
 
     config = load_preset("stage2_camera", ["teacher.set=" + json.dumps(["env.camera.width=80"])])
-    with pytest.raises(PresetError, match="env.camera differs") as info:
+    with pytest.raises(PresetError, match=r"env\.camera differs") as info:
         check_teacher(config)
     assert len(str(info.value).splitlines()) == 1
