@@ -228,6 +228,13 @@ def test_every_camera_preset_that_distils_names_a_teacher_that_can_teach_it() ->
         check_teacher(config)  # raises on a pair check_pair refuses
 
 
+def test_the_pipelines_seed_seeds_its_teacher_too() -> None:
+    from racing.experiment.distill.pipeline import teacher_config
+
+    assert teacher_config(load_preset("stage1_camera", seed=3))["seed"] == 3
+    assert teacher_config(load_preset("stage1_camera"))["seed"] == 0
+
+
 def test_a_camera_view_teacher_with_another_camera_is_one_line() -> None:
     from racing.experiment.distill.pipeline import check_teacher
 

@@ -84,12 +84,14 @@ def pipeline_config(run_dir: Path) -> Path:
 
 
 def teacher_config(config: Mapping[str, Any]) -> dict[str, Any]:
-    """The resolved config of the teacher preset of ``config``'s ``[teacher]`` table."""
+    """The resolved config of the teacher preset of ``config``'s ``[teacher]`` table,
+    with ``config``'s seed: ``race train --seed 3`` of a pipeline trains another teacher
+    as well as another student (the training seeds of a figure must not share one)."""
     t = config["teacher"]
     sets = [*(["train.total_steps=" + str(t["total_steps"])] if t["total_steps"] else []),
             *t["set"]]  # fmt: skip
     try:
-        t_config = load_preset(t["preset"], sets)
+        t_config = load_preset(t["preset"], sets, int(config["seed"]))
     except PresetError as exc:
         raise PresetError(f"teacher.preset {t['preset']!r}: {exc}") from exc
     if t_config.get("teacher"):
