@@ -3,7 +3,7 @@ result, the mean ± 95% interval cell, the cross-play table, the bar chart of ev
 method on every measure, the per-method training time, and the results of finished
 jobs (for ``--summarise-only``).
 
-A job's result has ``agents: {agent: row}``, where a row holds ``{metric: {"mean": x}}``,
+A job's result has ``agents: {agent: row}``, where a row holds ``{metric: {"mean": x, "std": s}}``,
 ``points: {arena: {"mean": x}}`` and optionally ``info: {key: x}``; the summaries are
 ``robust_marl.robust.experiments.summarise``'s.
 """
@@ -21,17 +21,31 @@ import numpy as np
 from robust_marl.robust.experiments import job_dir
 
 
+#: The prefix naming a measure's spread over a job's evaluation episodes instead of its
+#: mean (``std/nominal``, ``std/points/<arena>``).
+SPREAD = "std/"
+
+
 def per_seed(result: Mapping[str, Any], metric: str) -> float:
     """Mean over the scored agents of one metric (``nominal``, ``points/<arena>``,
-    ``info/<key>``)."""
+    ``info/<key>``), or with the :data:`SPREAD` prefix of its standard deviation over
+    the job's episodes (not for ``info/``: those are stored as means only)."""
+    field = "std" if metric.startswith(SPREAD) else "mean"
+    key = metric.removeprefix(SPREAD)
     vals = []
     for row in result["agents"].values():
-        if metric.startswith("points/"):
-            vals.append(row["points"][metric.split("/", 1)[1]]["mean"])
-        elif metric.startswith("info/"):
-            vals.append(row["info"][metric.split("/", 1)[1]])
-        else:
-            vals.append(row[metric]["mean"])
+        if key.startswith("info/"):
+            if field == "std":
+                raise ValueError(f"{metric!r}: info measures keep no per-episode spread")
+            vals.append(row["info"][key.split("/", 1)[1]])
+            continue
+        cell = row["points"][key.split("/", 1)[1]] if key.startswith("points/") else row[key]
+        if cell.get(field) is None:
+            raise ValueError(
+                f"{metric!r}: this result has no {field} (a spread needs >= 2 episodes, "
+                "recorded by an evaluation that stores it)"
+            )
+        vals.append(cell[field])
     return float(np.mean(vals))
 
 

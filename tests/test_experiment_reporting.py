@@ -34,6 +34,24 @@ def test_per_seed_is_the_mean_over_agents_of_the_named_measure() -> None:
     assert per_seed(RESULT, "info/crash") == 1.5
 
 
+def test_per_seed_reads_the_spread_over_episodes_with_the_std_prefix() -> None:
+    spread = {
+        "agents": {
+            "car_0": {"nominal": {"mean": 1.0, "std": 0.5}, "points": {"wet": {"std": 2.0}}},
+            "car_1": {"nominal": {"mean": 3.0, "std": 1.5}, "points": {"wet": {"std": 0.0}}},
+        }
+    }
+    assert per_seed(spread, "std/nominal") == 1.0
+    assert per_seed(spread, "std/points/wet") == 1.0
+    # One episode (std None), a result stored without a spread, an info measure: refused.
+    with pytest.raises(ValueError, match="no std"):
+        per_seed({"agents": {"car_0": {"nominal": {"mean": 1.0, "std": None}}}}, "std/nominal")
+    with pytest.raises(ValueError, match="no std"):
+        per_seed(RESULT, "std/nominal")
+    with pytest.raises(ValueError, match="no per-episode spread"):
+        per_seed(RESULT, "std/info/crash")
+
+
 def test_interval_cells_and_the_cross_play_table() -> None:
     assert interval_cell({"mean": 1.234, "ci95": 0.5}) == "1.23 ± 0.50"
     assert interval_cell({"mean": -1.0, "ci95": None}) == "-1.00 ± n/a"

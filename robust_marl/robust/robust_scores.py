@@ -24,7 +24,8 @@ change the dynamics, so one set of recorded episodes serves every reward:
 Returns are undiscounted sums; an episode ends when any agent is terminated
 or truncated (the learners' convention; ``until="all"``: when every car is done,
 as a race is scored). Every number comes with the mean and
-a 95% Student-t interval over episodes. The result is plain JSON.
+a 95% Student-t interval and the standard deviation over episodes. The result
+is plain JSON.
 """
 
 from __future__ import annotations
@@ -48,14 +49,17 @@ __all__ = ["mean_ci95", "robust_evaluate", "robust_scores", "robust_table", "sha
 
 
 def mean_ci95(values: Sequence[float] | np.ndarray) -> dict[str, Any]:
-    """Mean, 95% Student-t half-width (None for one value) and count."""
+    """Mean, sample standard deviation and 95% Student-t half-width (both None for one
+    value) and count. The std is the spread of the values themselves (over episodes,
+    say), which the half-width shrinks with the count."""
     x = np.asarray(values, dtype=np.float64)
     if x.size == 0:
         raise ConfigError("mean_ci95 needs at least one value")
-    half = None
+    half = std = None
     if x.size > 1:
-        half = float(stats.t.ppf(0.975, x.size - 1) * x.std(ddof=1) / math.sqrt(x.size))
-    return {"mean": float(x.mean()), "ci95": half, "n": int(x.size)}
+        std = float(x.std(ddof=1))
+        half = float(stats.t.ppf(0.975, x.size - 1) * std / math.sqrt(x.size))
+    return {"mean": float(x.mean()), "std": std, "ci95": half, "n": int(x.size)}
 
 
 def _train_nature(

@@ -68,7 +68,8 @@ def test_mean_ci95_matches_student_t() -> None:
     r = mean_ci95([1.0, 2.0, 3.0, 4.0])
     # t_{0.975, 3} = 3.182446; sd = 1.290994.
     assert r["mean"] == 2.5 and r["ci95"] == pytest.approx(3.182446 * 1.290994 / 2, rel=1e-5)
-    assert mean_ci95([5.0]) == {"mean": 5.0, "ci95": None, "n": 1}
+    assert r["std"] == pytest.approx(1.290994, rel=1e-6)
+    assert mean_ci95([5.0]) == {"mean": 5.0, "std": None, "ci95": None, "n": 1}
     with pytest.raises(ValueError, match="at least one"):
         mean_ci95([])
 
