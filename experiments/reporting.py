@@ -3,8 +3,9 @@ result, the mean ± 95% interval cell, the cross-play table, the bar chart of ev
 method on every measure, the per-method training time, and the results of finished
 jobs (for ``--summarise-only``).
 
-A job's result has ``agents: {agent: row}``, where a row holds ``{metric: {"mean": x, "std": s}}``,
-``points: {arena: {"mean": x}}`` and optionally ``info: {key: x}``; the summaries are
+A job's result has ``agents: {agent: row}``, where a row holds ``{metric: {"mean": x}}``,
+``points: {arena: {"mean": x}}`` and optionally ``info: {key: x}`` (an evaluation's cells
+also hold ``"std"``, the spread over its episodes); the summaries are
 ``robust_marl.robust.experiments.summarise``'s.
 """
 
@@ -19,7 +20,6 @@ from typing import Any
 import numpy as np
 
 from robust_marl.robust.experiments import job_dir
-
 
 #: The prefix naming a measure's spread over a job's evaluation episodes instead of its
 #: mean (``std/nominal``, ``std/points/<arena>``).
