@@ -15,7 +15,7 @@ over the arenas? For each chosen (method, seed) job this tool
 3. scores the student's best checkpoint exactly as the experiment scores its
    state policies (:func:`robust_marl.robust.robust_scores.robust_evaluate` over the
    robust preset's hull: every arena, the worst fixed arena, the exact
-   state-wise worst, a trained nature; the same evaluation seeds), and writes
+   state-wise worst, a trained nature; the same evaluation seeds and start poses), and writes
    ``OUT/results.json`` with the teacher's own scores beside the student's.
 
     python -m experiments.arena_camera_students runs/arena_select --seeds 0 1 \
@@ -119,9 +119,10 @@ def student_job(
     torch.set_num_threads(1)
     view = CameraView(learner, str(config["env"]["observation"]))
     # The student's race (its camera, the teacher's cars and reward) for as long as
-    # the experiment's episodes.
+    # the experiment's episodes, from the same starts as the teacher's evaluation.
     stage, opts = env_spec(config, evaluation=True)
     opts["max_steps"] = s.episode_steps
+    opts["random_start"] = s.random_start
     with quiet_native_output():
         cam_env = make_parallel_env(stage, **opts)
     t1 = time.perf_counter()
@@ -153,6 +154,8 @@ def main() -> None:
         raise SystemExit(f"{exp}: no settings.json (run experiments/robust_experiment.py first)")
     meta = json.loads(settings_path.read_text())
     st = dict(meta["settings"], out=str(exp))
+    # An experiment whose settings do not name random_start evaluated from the fixed grid.
+    st.setdefault("random_start", False)
     s = rx.Settings(meta["preset"], **st)
     out = Path(args.out or exp / "camera_students")
     out.mkdir(parents=True, exist_ok=True)

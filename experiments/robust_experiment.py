@@ -19,9 +19,19 @@ exact state-wise worst, a trained nature, completion % and collisions. With
 ``--cross-play`` also every ordered pair of methods in one race (car 0 from
 one method, car 1 from the other, the same seed), scored in every arena.
 
+Every evaluation episode (test, validation, a nature's training) starts the cars
+at seeded random poses (``random_start``), the episode's reset seed drawing them:
+the policies act deterministically and the race has no other noise, so from the
+fixed grid every episode of a policy would be the same trajectory. Each kind of
+episode takes its seeds from its own range (:data:`SEED_OFFSETS`), so a
+checkpoint is chosen on other starts than the ones it is scored on. Training
+starts from the preset's grid, as ``race train`` does.
+
 Per seed a number is the mean over evaluation episodes and both cars (car 0
 only in cross-play); tables give the mean over seeds, a 95% Student-t interval
-and a paired t-test of the robust learner against each other method.
+and a paired t-test of the robust learner against each other method, and the
+spread within a job: the standard deviation over its evaluation episodes
+(``std/<measure>`` in ``results.json``, ``episode_std`` in each job's result).
 
     python -m experiments.robust_experiment --seeds 5 --steps 15000 --jobs 2 [--cross-play]
         [--hidden 256] [--batch-size 128] [--select-every 1000] [--out runs/robust_experiment]
@@ -50,7 +60,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import torch
 
 from experiments import multi_seed
-from experiments.reporting import per_seed, train_minutes
+from experiments.reporting import SPREAD, per_seed, train_minutes
 from racing import make_env
 from racing.experiment.config.learner_registry import LEARNERS, learner_class
 from racing.experiment.config.presets import load_preset
@@ -85,6 +95,7 @@ class Settings:
     out: str
     select_every: int = 0
     select_episodes: int = 3
+    random_start: bool = True
 
 
 def settings_dict(s: Settings) -> dict[str, Any]:
@@ -113,6 +124,41 @@ def env_options(s: Settings, method: str = "maddpg") -> dict[str, Any]:
     return opts
 
 
+def eval_env_options(s: Settings) -> dict[str, Any]:
+    """The race every evaluation plays: the preset's env (nominal reward, the rewards
+    are re-weighted afterwards), started at the episode seed's random poses."""
+    return {**env_options(s), "random_start": s.random_start}
+
+
+#: Where each kind of episode takes its reset seeds, as offsets from ``--eval-seed``:
+#: the test episodes every score is read from, the episodes a trained nature learns
+#: on, and the validation episodes that choose a checkpoint. Each kind owns
+#: :data:`SEED_RANGE_WIDTH` seeds, so no start pose serves two kinds.
+SEED_OFFSETS = {"test": 0, "nature": 10_000, "validation": 20_000}
+SEED_RANGE_WIDTH = 10_000
+
+
+def episode_seeds(s: Settings, kind: str) -> range:
+    """The reset seeds of one kind of episode (:data:`SEED_OFFSETS`), one per episode."""
+    if kind not in SEED_OFFSETS:
+        raise ValueError(f"episode kind must be one of {sorted(SEED_OFFSETS)}, got {kind!r}")
+    count = {"test": s.eval_episodes, "nature": s.nature_episodes, "validation": s.select_episodes}
+    n = count[kind]
+    if not 0 <= n <= SEED_RANGE_WIDTH:
+        raise ValueError(f"{kind} episodes must be in [0, {SEED_RANGE_WIDTH}], got {n}")
+    start = s.eval_seed + SEED_OFFSETS[kind]
+    return range(start, start + n)
+
+
+def seed_ranges(s: Settings) -> dict[str, list[int]]:
+    """Every kind's first and last reset seed (empty for a kind with no episodes)."""
+    out = {}
+    for kind in SEED_OFFSETS:
+        seeds = episode_seeds(s, kind)
+        out[kind] = [seeds.start, seeds.stop - 1] if len(seeds) else []
+    return out
+
+
 def hull(s: Settings) -> Any:
     return make_weight_set(s.preset["learner"]["uncertainty"], TERM_NAMES, env_options(s)["reward"])
 
@@ -138,30 +184,37 @@ def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
 
 def evaluate(
     policy: Any, s: Settings, seed: int, agents: list[str] | None, nature: bool,
-    episodes: int | None = None, eval_seed: int | None = None, env: Any = None,
+    kind: str = "test", env: Any = None,
 ) -> Any:  # fmt: skip
-    """Score ``policy`` in every arena on the experiment's evaluation episodes; ``env``
-    (closed afterwards) replaces the state-vector race, e.g. by its camera twin."""
+    """Score ``policy`` in every arena on the experiment's ``kind`` of episodes
+    (:func:`episode_seeds`: ``test`` or ``validation``), a trained nature (on the
+    ``nature`` episodes) with ``nature``; ``env`` (closed afterwards) replaces the
+    state-vector race, e.g. by its camera twin."""
     if env is None:
-        env = make_env("multicar", **env_options(s))
+        env = make_env("multicar", **eval_env_options(s))
     try:
         ws = hull(s)
+        seeds, nature_seeds = episode_seeds(s, kind), episode_seeds(s, "nature")
         return robust_evaluate(
             policy, env, dict.fromkeys(agents or env.possible_agents, ws),
-            episodes=s.eval_episodes if episodes is None else episodes,
-            seed=s.eval_seed if eval_seed is None else eval_seed,
-            nature_episodes=s.nature_episodes if nature else 0,
-            nature_seed=s.eval_seed + 10_000, nature_steps=s.nature_steps,
+            episodes=len(seeds), seed=seeds.start,
+            nature_episodes=len(nature_seeds) if nature else 0,
+            nature_seed=nature_seeds.start, nature_steps=s.nature_steps,
             info_keys=INFO_KEYS, torch_seed=seed,
         )  # fmt: skip
     finally:
         env.close()
 
 
-#: Offset of the validation episodes' seeds from ``eval_seed``: checkpoints are
-#: chosen on other episodes than the ones they are scored on (the natures'
-#: episodes use +10,000).
-SELECT_SEED_OFFSET = 20_000
+def return_measures(s: Settings, nature: bool = True) -> list[str]:
+    """The measures that are returns, whose spread over episodes a result keeps."""
+    return [k for k in labels_for(s, nature) if not k.startswith("info/")]
+
+
+def episode_spread(result: dict[str, Any], measures: list[str]) -> dict[str, float]:
+    """A job's standard deviation over its evaluation episodes of each measure (mean over
+    the scored cars): how much one start differs from another."""
+    return {k: per_seed(result, SPREAD + k) for k in measures}
 
 
 def selection_metric(method: str) -> str:
@@ -204,15 +257,14 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
     best: dict[str, Any] = {"score": -float("inf"), "step": None}
 
     def validate(lrn: Any) -> dict[str, float]:
-        res = evaluate(
-            lrn, s, seed, None, nature=False, episodes=s.select_episodes,
-            eval_seed=s.eval_seed + SELECT_SEED_OFFSET,
-        )  # fmt: skip
+        res = evaluate(lrn, s, seed, None, nature=False, kind="validation")
         score = per_seed(res, metric)
         if score >= best["score"]:
             best.update(score=score, step=lrn.global_step)
             lrn.save(out / "best.pt", include_buffer=False)
-        return {"selection_score": score}
+        if s.select_episodes < 2:
+            return {"selection_score": score}
+        return {"selection_score": score, "selection_std": per_seed(res, SPREAD + metric)}
 
     callbacks: list[Any] = [logger]
     selector = None
@@ -231,6 +283,8 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
         policy = type(learner).from_checkpoint(out / "best.pt", spec_env)
         spec_env.close()
     result = multi_seed.scored(evaluate(policy, s, seed, None, nature=True))
+    if s.eval_episodes > 1:
+        result["episode_std"] = episode_spread(result, return_measures(s))
     result.update(
         train_seconds=train_s, eval_seconds=time.perf_counter() - t1,
         updates=learner.updates, steps=learner.global_step,
@@ -242,8 +296,10 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
     if selector is not None:
         result["selection"] = {
             "metric": metric, "best_step": best["step"], "best_score": best["score"],
+            "seeds": seed_ranges(s)["validation"],
             "history": [
-                {"step": step, "score": vals["eval/selection_score"]}
+                {"step": step, "score": vals["eval/selection_score"],
+                 "std": vals.get("eval/selection_std")}
                 for step, vals in selector.history
             ],
         }  # fmt: skip
@@ -263,7 +319,10 @@ def cross_job(pair: str, seed: int, s: Settings) -> dict[str, Any]:
         pair, seed, s.out, checkpoint_name(s), load, [first], env.possible_agents
     )
     env.close()
-    return multi_seed.scored(evaluate(team, s, seed, [first], nature=False))
+    result = multi_seed.scored(evaluate(team, s, seed, [first], nature=False))
+    if s.eval_episodes > 1:
+        result["episode_std"] = episode_spread(result, return_measures(s, nature=False))
+    return result
 
 
 def labels_for(s: Settings, nature: bool = True) -> dict[str, str]:
@@ -283,6 +342,12 @@ def labels_for(s: Settings, nature: bool = True) -> dict[str, str]:
         }
     )
     return out
+
+
+def spread_labels(s: Settings, nature: bool = True) -> dict[str, str]:
+    """Table labels of the returns' spread over a job's episodes (``std/<measure>``)."""
+    labels = labels_for(s, nature)
+    return {f"{SPREAD}{k}": f"{labels[k]}: std over episodes" for k in return_measures(s, nature)}
 
 
 def main() -> None:
@@ -308,6 +373,15 @@ def main() -> None:
         raise SystemExit("--seeds and --steps must be >= 1")
     if args.select_every < 0 or args.select_episodes < 1:
         raise SystemExit("--select-every must be >= 0 and --select-episodes >= 1")
+    if args.eval_episodes < 2:
+        raise SystemExit("--eval-episodes must be >= 2 (the tables report the spread over them)")
+    for flag, n in (
+        ("--eval-episodes", args.eval_episodes),
+        ("--nature-episodes", args.nature_episodes),
+        ("--select-episodes", args.select_episodes),
+    ):
+        if n > SEED_RANGE_WIDTH:
+            raise SystemExit(f"{flag} must be <= {SEED_RANGE_WIDTH} (one kind's seed range)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     s = Settings(
@@ -321,33 +395,47 @@ def main() -> None:
     t0 = time.perf_counter()
     results = multi_seed.train_results(train_job, methods, s, out, args)
     labels = labels_for(s)
-    summary = summarise(results, methods, list(labels), per_seed, reference="robust")
+    spread = spread_labels(s)
+    summary = summarise(results, methods, [*labels, *spread], per_seed, reference="robust")
+    seeds = seed_ranges(s)
     table = (
         f"Stage 3, 2 state cars, {args.steps} env steps per run (batch {args.batch_size}, "
         f"{args.hidden}x{args.hidden} networks), {args.eval_episodes} evaluation episodes of at "
-        f"most {args.episode_steps} steps; per seed the mean over episodes and both cars, then "
-        "the mean over seeds ± 95% t-interval; last columns: robust minus each method, paired "
-        "t-test over seeds."
+        f"most {args.episode_steps} steps, each from the random start poses of its seed "
+        f"(test seeds {seeds['test'][0]}-{seeds['test'][1]}); per seed the mean over episodes "
+        "and both cars, then the mean over seeds ± 95% t-interval; last columns: robust minus "
+        "each method, paired t-test over seeds."
         + (
             f" Each run is scored with its best checkpoint of a validation every "
-            f"{args.select_every} steps ({args.select_episodes} episodes of other seeds), chosen "
-            "by its own objective (MADDPG: nominal return; arena MADDPG: its arena's return; "
-            "robust: worst fixed arena)."
+            f"{args.select_every} steps ({args.select_episodes} episodes, seeds "
+            f"{seeds['validation'][0]}-{seeds['validation'][1]}), chosen by its own objective "
+            "(MADDPG: nominal return; arena MADDPG: its arena's return; robust: worst fixed "
+            "arena)."
             if args.select_every > 0
             else " Each run is scored with its last checkpoint."
         )
         + "\n\n"
         + summary_table(summary, labels, {}, "robust")
+        + "\nSpread within a job: the standard deviation of each return over the job's "
+        f"{args.eval_episodes} evaluation episodes (mean over both cars), then the mean over "
+        "seeds ± 95% t-interval.\n\n"
+        + summary_table({**summary, "paired": {}}, spread, {}, "robust")
     )
     cross_summary = None
     if args.cross_play:
         clabels = labels_for(s, nature=False)
-        cross_summary = multi_seed.cross_play(cross_job, methods, s, out, args, list(clabels))
+        cspread = spread_labels(s, nature=False)
+        cross_summary = multi_seed.cross_play(
+            cross_job, methods, s, out, args, [*clabels, *cspread]
+        )
         keys = {k: v for k, v in clabels.items() if not k.startswith("info/crash")}
+        keys[f"{SPREAD}nominal"] = cspread[f"{SPREAD}nominal"]
         table += multi_seed.cross_table(
             "row~col: car 0 from row, car 1 from col; car 0's numbers", cross_summary, keys
         )
     meta = {
+        "episode_seeds": seeds,
+        "random_start": s.random_start,
         "wall_minutes_this_invocation": (time.perf_counter() - t0) / 60,
         "load_average": os.getloadavg(),
         "train_minutes": train_minutes(results, methods),
