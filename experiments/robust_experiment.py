@@ -25,7 +25,8 @@ the policies act deterministically and the race has no other noise, so from the
 fixed grid every episode of a policy would be the same trajectory. Each kind of
 episode takes its seeds from its own range (:data:`SEED_OFFSETS`), so a
 checkpoint is chosen on other starts than the ones it is scored on. Training
-starts from the preset's grid, as ``race train`` does.
+starts from the grid (the multi-car race's default), as ``race train`` does for
+stage 3.
 
 Per seed a number is the mean over evaluation episodes and both cars (car 0
 only in cross-play); tables give the mean over seeds, a 95% Student-t interval
@@ -67,6 +68,7 @@ from racing.experiment.config.presets import load_preset
 from racing.rewards.terms import TERM_NAMES
 from robust_marl.algos.maddpg import MADDPG
 from robust_marl.common.training import EvalCallback, MetricsLogger, train
+from robust_marl.errors import ConfigError
 from robust_marl.robust.experiments import job_dir, summarise, summary_table, write_json
 from robust_marl.robust.learner import RobustMADDPG
 from robust_marl.robust.robust_scores import robust_evaluate
@@ -141,11 +143,11 @@ SEED_RANGE_WIDTH = 10_000
 def episode_seeds(s: Settings, kind: str) -> range:
     """The reset seeds of one kind of episode (:data:`SEED_OFFSETS`), one per episode."""
     if kind not in SEED_OFFSETS:
-        raise ValueError(f"episode kind must be one of {sorted(SEED_OFFSETS)}, got {kind!r}")
+        raise ConfigError(f"episode kind must be one of {sorted(SEED_OFFSETS)}, got {kind!r}")
     count = {"test": s.eval_episodes, "nature": s.nature_episodes, "validation": s.select_episodes}
     n = count[kind]
     if not 0 <= n <= SEED_RANGE_WIDTH:
-        raise ValueError(f"{kind} episodes must be in [0, {SEED_RANGE_WIDTH}], got {n}")
+        raise ConfigError(f"{kind} episodes must be in [0, {SEED_RANGE_WIDTH}], got {n}")
     start = s.eval_seed + SEED_OFFSETS[kind]
     return range(start, start + n)
 

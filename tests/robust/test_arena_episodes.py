@@ -18,6 +18,7 @@ import pytest
 
 from experiments import multi_seed
 from racing import make_env
+from robust_marl.errors import ConfigError
 
 
 def load_tool() -> ModuleType:
@@ -59,8 +60,10 @@ def test_test_validation_and_nature_seeds_are_disjoint(tmp_path: Path) -> None:
         assert ranges["test"] == [seed, seed + n_test - 1]
     # More episodes than a range holds would run into the next kind's seeds.
     s = tiny_settings(rx, tmp_path, select_episodes=width + 1)
-    with pytest.raises(ValueError, match="validation episodes must be in"):
+    with pytest.raises(ConfigError, match="validation episodes must be in"):
         rx.episode_seeds(s, "validation")
+    with pytest.raises(ConfigError, match="episode kind must be one of"):
+        rx.episode_seeds(s, "training")
 
 
 def test_random_starts_make_the_episodes_of_a_deterministic_policy_differ(
