@@ -122,6 +122,20 @@ def demo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.slow
+def test_eval_films_a_track_pool_episode_on_the_race_it_drew(
+    demo_run: Path, tmp_path: Path
+) -> None:
+    # A pool env builds its race at reset: the video must follow it, not the race
+    # the env was made with.
+    video = tmp_path / "pool.mp4"
+    pool = 'env.track=["oval", "hairpins", "reinvent2018"]'
+    args = ["eval", str(demo_run), "--episodes", "1", "--seed", "5", "--random-start",
+            "--video", str(video), "--json", str(tmp_path / "pool.json"), "--set", pool]  # fmt: skip
+    assert main(args) == 0
+    assert video.stat().st_size > 0
+
+
+@pytest.mark.slow
 def test_eval_prints_a_table_writes_json_and_an_mp4(
     demo_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

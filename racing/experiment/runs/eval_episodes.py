@@ -241,7 +241,12 @@ def run_evaluation(
         raise RacingError(f"episodes must be >= 1, got {episodes}")
     parallel = isinstance(env, MultiCarRaceEnv)
     race_env: Any = env
-    core = race_env.core if parallel else race_env.unwrapped.core  # the env may be wrapped
+
+    def current_core() -> Any:
+        """The env's race now: a track-pool env builds a race per track at its reset."""
+        return race_env.core if parallel else race_env.unwrapped.core  # the env may be wrapped
+
+    core = current_core()
     assert core is not None
     num_cars = core.config.num_cars
     ego = "car_0"
@@ -252,18 +257,20 @@ def run_evaluation(
     def on_reset(k: int, obs: Any) -> None:
         if partial is None or k != 0:
             return
-        state["writer"] = RaceVideo(partial, core.view, ego=0)
+        state["core"] = current_core()
+        state["writer"] = RaceVideo(partial, state["core"].view, ego=0)
         state["recording"] = True
-        state["writer"].add_frame(_camera_of(obs[ego] if parallel else obs, core, 0), extra=label)
+        frame = _camera_of(obs[ego] if parallel else obs, state["core"], 0)
+        state["writer"].add_frame(frame, extra=label)
 
     def on_step(k: int, obs: Any, live: list[str]) -> None:
         writer = state["writer"]
         if writer is None or k != 0 or not state["recording"]:
             return
         if not parallel:
-            writer.add_frame(_camera_of(obs, core, 0), extra=label)
+            writer.add_frame(_camera_of(obs, state["core"], 0), extra=label)
         elif ego in live:
-            writer.add_frame(_camera_of(obs[ego], core, 0), extra=label)
+            writer.add_frame(_camera_of(obs[ego], state["core"], 0), extra=label)
         else:  # the learner's race is over and its car parked: stop filming
             state["recording"] = False
 
