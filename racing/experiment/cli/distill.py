@@ -6,21 +6,21 @@ import argparse
 import math
 from pathlib import Path
 
+from racing.experiment.cli.command import SubParsers, add_command
 
-def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser], examples: str) -> None:
+HELP = "train a camera student from a state-trained run (DAgger)"
+DESCRIPTION = """\
+Teacher-student distillation by DAgger: the camera student drives the
+teacher's race, the teacher (a state-vector PPO run) labels every state it visits,
+the student regresses onto all labels so far. A multi-car teacher (MADDPG, MATD3,
+MAPPO, robust MADDPG on the state vector) gives one camera student per car, each
+labelled by its own car's actor. The student is a normal run directory: race eval,
+--video and race train --init-from work on it."""
+
+
+def add_parser(sub: SubParsers, examples: str) -> None:
     """The sub-command's arguments."""
-    d = sub.add_parser(
-        "distill",
-        help="train a camera student from a state-trained run (DAgger)",
-        description="Teacher-student distillation by DAgger: the camera student drives the\n"
-        "teacher's race, the teacher (a state-vector PPO run) labels every state it visits,\n"
-        "the student regresses onto all labels so far. A multi-car teacher (MADDPG, MATD3,\n"
-        "MAPPO, robust MADDPG on the state vector) gives one camera student per car, each\n"
-        "labelled by its own car's actor. The student is a normal run directory: race eval,\n"
-        "--video and race train --init-from work on it.",
-        epilog=examples,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    d = add_command(sub, "distill", HELP, DESCRIPTION, epilog=examples)
     d.add_argument("--teacher", required=True, metavar="RUN|CKPT",
                    help="the teacher run (its best checkpoint if evaluated) or checkpoint")  # fmt: skip
     d.add_argument(

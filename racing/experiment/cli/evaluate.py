@@ -18,17 +18,17 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from racing.experiment.cli.command import SubParsers, add_command
 
-def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser], examples: str) -> None:
+HELP = "evaluate a run or checkpoint; optional MP4 video"
+DESCRIPTION = """\
+Evaluate a trained policy: prints a table of DeepRacer's evaluation
+metrics and writes them as JSON; --video renders the first episode as an MP4."""
+
+
+def add_parser(sub: SubParsers, examples: str) -> None:
     """The sub-command's arguments."""
-    e = sub.add_parser(
-        "eval",
-        help="evaluate a run or checkpoint; optional MP4 video",
-        description="Evaluate a trained policy: prints a table of DeepRacer's evaluation\n"
-        "metrics and writes them as JSON; --video renders the first episode as an MP4.",
-        epilog=examples,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    e = add_command(sub, "eval", HELP, DESCRIPTION, epilog=examples)
     e.add_argument("run", metavar="RUN|CKPT", help="run directory or checkpoint file")
     e.add_argument(
         "--best",

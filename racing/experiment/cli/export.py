@@ -5,18 +5,19 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from racing.experiment.cli.command import SubParsers, add_command
 
-def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser], examples: str) -> None:
+HELP = "export a run's actor as an ONNX graph (for a car)"
+DESCRIPTION = """\
+Write the run's deterministic actor as ONNX: inputs are the observation
+as the env gives it (uint8 camera frames are scaled inside), outputs the env
+action and the physical (steering deg, speed m/s) command; the file's metadata
+documents the inputs, their preprocessing, the camera / lidar settings and the run."""
+
+
+def add_parser(sub: SubParsers, examples: str) -> None:
     """The sub-command's arguments."""
-    x = sub.add_parser(
-        "export",
-        help="export a run's actor as an ONNX graph (for a car)",
-        description="Write the run's deterministic actor as ONNX: inputs are the observation\n"
-        "as the env gives it (uint8 camera frames are scaled inside), outputs the env\n"
-        "action and the physical (steering deg, speed m/s) command; the file's metadata\n"
-        "documents the inputs, their preprocessing, the camera / lidar settings and the run.",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    x = add_command(sub, "export", HELP, DESCRIPTION)
     x.add_argument("run", metavar="RUN|CKPT", help="run directory or checkpoint file")
     x.add_argument("--onnx", type=Path, metavar="OUT.onnx", help="the actor as an ONNX file")
     x.add_argument(

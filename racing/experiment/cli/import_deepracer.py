@@ -6,18 +6,19 @@ import argparse
 import sys
 from pathlib import Path
 
+from racing.experiment.cli.command import SubParsers, add_command
 
-def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser], examples: str) -> None:
+HELP = "print the preset of a DeepRacer model folder (TOML)"
+DESCRIPTION = """\
+Turn a DeepRacer model folder (model_metadata.json: action space,
+sensors, network; hyperparameters.json: batch size, epochs, learning rate,
+entropy, discount, loss type, episodes between training) into a preset:
+  race import-deepracer my-model/ > my.toml && race train --preset my.toml"""
+
+
+def add_parser(sub: SubParsers, examples: str) -> None:
     """The sub-command's arguments."""
-    d = sub.add_parser(
-        "import-deepracer",
-        help="print the preset of a DeepRacer model folder (TOML)",
-        description="Turn a DeepRacer model folder (model_metadata.json: action space,\n"
-        "sensors, network; hyperparameters.json: batch size, epochs, learning rate,\n"
-        "entropy, discount, loss type, episodes between training) into a preset:\n"
-        "  race import-deepracer my-model/ > my.toml && race train --preset my.toml",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    d = add_command(sub, "import-deepracer", HELP, DESCRIPTION)
     d.add_argument("model", type=Path, metavar="DIR", help="the DeepRacer model folder")
     d.add_argument(
         "--track",

@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from racing.experiment.cli.command import SubParsers, add_command
 
-def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser], examples: str) -> None:
+
+def add_parser(sub: SubParsers, examples: str) -> None:
     """The sub-command's arguments."""
-    sub.add_parser("presets", help="list the shipped presets")
+    add_command(sub, "presets", "list the shipped presets")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -11,18 +11,18 @@ from pathlib import Path
 from typing import Any
 
 from racing.errors import RacingError
+from racing.experiment.cli.command import SubParsers, add_command
+
+HELP = "list the shipped tracks (the project's and DeepRacer's); draw any of them"
+DESCRIPTION = """\
+List the shipped tracks: the project's own and DeepRacer's 127 route
+files, each selectable by name (--set env.track=NAME). Give names to list or draw
+only those."""
 
 
-def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser], examples: str) -> None:
+def add_parser(sub: SubParsers, examples: str) -> None:
     """The sub-command's arguments."""
-    tr = sub.add_parser(
-        "tracks",
-        help="list the shipped tracks (the project's and DeepRacer's); draw any of them",
-        description="List the shipped tracks: the project's own and DeepRacer's 127 route\n"
-        "files, each selectable by name (--set env.track=NAME). Give names to list or draw\n"
-        "only those.",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    tr = add_command(sub, "tracks", HELP, DESCRIPTION)
     tr.add_argument("names", nargs="*", metavar="NAME", help="tracks to list / draw (default all)")
     tr.add_argument(
         "--preview",

@@ -7,18 +7,18 @@ import json
 import sys
 from pathlib import Path
 
+from racing.experiment.cli.command import SubParsers, add_command
 
-def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser], examples: str) -> None:
+HELP = "train a preset into a run directory"
+DESCRIPTION = """\
+Train the learner of a preset. The run directory gets the resolved
+config, metrics.csv, periodic checkpoints and evaluations, and a learning curve.
+Ctrl-C or SIGTERM saves a checkpoint and stops; --resume continues."""
+
+
+def add_parser(sub: SubParsers, examples: str) -> None:
     """The sub-command's arguments."""
-    t = sub.add_parser(
-        "train",
-        help="train a preset into a run directory",
-        description="Train the learner of a preset. The run directory gets the resolved\n"
-        "config, metrics.csv, periodic checkpoints and evaluations, and a learning curve.\n"
-        "Ctrl-C or SIGTERM saves a checkpoint and stops; --resume continues.",
-        epilog=examples,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    t = add_command(sub, "train", HELP, DESCRIPTION, epilog=examples)
     t.add_argument("--preset", help="preset name (see `race presets`) or path to a .toml file")
     t.add_argument(
         "--deepracer-model",
