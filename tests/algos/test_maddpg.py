@@ -11,7 +11,7 @@ from robust_marl.common.episodes import parallel_episodes
 from robust_marl.common.nets import CNNSpec
 from robust_marl.common.toy_envs import DotParallelEnv, MeetAtTargetEnv
 from robust_marl.common.training import CheckpointCallback, train
-from tests.common.helpers import module_params, same_params
+from tests.common.helpers import module_params, optimal_total, same_params
 
 EVAL_SEEDS = 10_000  # evaluation episodes never reuse training seeds
 
@@ -19,10 +19,7 @@ EVAL_SEEDS = 10_000  # evaluation episodes never reuse training seeds
 def optimal_fraction(learner: MADDPG, episodes: int = 50) -> float:
     """Evaluated return as a fraction of the analytic optimum, over the same episodes."""
     env = MeetAtTargetEnv()
-    best = 0.0
-    for k in range(episodes):
-        env.reset(seed=EVAL_SEEDS + k)
-        best += env.optimal_return()
+    best = optimal_total(env, episodes, EVAL_SEEDS)
     got = sum(e["return"] for e in parallel_episodes(learner, env, episodes, EVAL_SEEDS))
     return got / best
 

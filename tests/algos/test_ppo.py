@@ -12,17 +12,14 @@ from robust_marl.common.episodes import gym_episodes
 from robust_marl.common.nets import CNNSpec
 from robust_marl.common.toy_envs import DotEnv, ReachTargetEnv
 from robust_marl.common.training import train
-from tests.common.helpers import flat_params
+from tests.common.helpers import flat_params, optimal_total
 
 EVAL_SEEDS = 10_000
 
 
 def optimal_fraction(learner: PPO, episodes: int = 50) -> float:
     env = ReachTargetEnv()
-    best = 0.0
-    for k in range(episodes):
-        env.reset(seed=EVAL_SEEDS + k)
-        best += env.optimal_return()
+    best = optimal_total(env, episodes, EVAL_SEEDS)
     return sum(e["return"] for e in gym_episodes(learner, env, episodes, EVAL_SEEDS)) / best
 
 

@@ -9,6 +9,7 @@ from robust_marl.common.toy_envs import DotEnv, ReachTargetEnv
 from robust_marl.common.training import train
 from robust_marl.common.wrappers import CLEAN_KEY, RewardNoise, SingleAgentParallelEnv
 from robust_marl.errors import ConfigError
+from tests.common.helpers import optimal_total
 
 
 def test_wrapper_mirrors_the_gym_env() -> None:
@@ -35,10 +36,7 @@ def test_single_agent_maddpg_learns_reach_target() -> None:
     learner = MADDPG.from_env(env, cfg)
     train(learner, env, 1_500)
     ev = ReachTargetEnv()
-    best = 0.0
-    for k in range(30):
-        ev.reset(seed=500 + k)
-        best += ev.optimal_return()
+    best = optimal_total(ev, 30, 500)
     got = sum(e["return"] for e in parallel_episodes(learner, SingleAgentParallelEnv(ev), 30, 500))
     assert got / best >= 0.9
 

@@ -62,22 +62,26 @@ def _ball_best_response_value(
     return ball_max(center @ other, s.radius * float(np.linalg.norm(other)))
 
 
-def _random_robust_games(kind: str, count: int, seed: int) -> list[RobustMatrixGame]:
+def _random_robust_games(
+    kind: str, count: int, seed: int, most_actions: int = 4, hull_arrays: int | None = 3
+) -> list[RobustMatrixGame]:
+    """Random games of 2 to ``most_actions`` actions a side; each hull holds the nominal
+    payoff and ``hull_arrays - 1`` perturbations of it (``None``: 3 to 6 arrays, drawn)."""
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
-        m, n = (int(v) for v in rng.integers(2, 5, size=2))
+        m, n = (int(v) for v in rng.integers(2, most_actions + 1, size=2))
         a, b = rng.normal(size=(m, n)), rng.normal(size=(m, n))
         nominal = MatrixGame([a, b])
         if kind == "box":
-            out.append(
-                RobustMatrixGame.box(nominal, [rng.uniform(0, 0.5, size=(m, n)) for _ in range(2)])
-            )
+            radii = [rng.uniform(0, 0.5, size=(m, n)) for _ in range(2)]
+            out.append(RobustMatrixGame.box(nominal, radii))
         elif kind == "ball":
             out.append(RobustMatrixGame.ball(nominal, float(rng.uniform(0.1, 1.0))))
         else:
+            k = int(rng.integers(2, 6)) if hull_arrays is None else hull_arrays - 1
             verts = [
-                np.concatenate([p[None], p + 0.5 * rng.normal(size=(2, m, n))]) for p in (a, b)
+                np.concatenate([p[None], p + 0.5 * rng.normal(size=(k, m, n))]) for p in (a, b)
             ]
             out.append(RobustMatrixGame.hull(nominal, verts))
     return out
@@ -197,28 +201,6 @@ def test_robust_bad_input() -> None:
         BallSet(np.zeros((2, 2)), -1.0)
 
 
-def _nature_games(kind: str, count: int, seed: int) -> list[RobustMatrixGame]:
-    """Random games of 2-5 actions a side; hulls of 3 to 6 arrays per player."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(count):
-        m, n = (int(v) for v in rng.integers(2, 6, size=2))
-        a, b = rng.normal(size=(m, n)), rng.normal(size=(m, n))
-        nominal = MatrixGame([a, b])
-        if kind == "box":
-            radii = [rng.uniform(0, 0.5, size=(m, n)) for _ in range(2)]
-            out.append(RobustMatrixGame.box(nominal, radii))
-        elif kind == "ball":
-            out.append(RobustMatrixGame.ball(nominal, float(rng.uniform(0.1, 1.0))))
-        else:
-            k = int(rng.integers(2, 6))
-            verts = [
-                np.concatenate([p[None], p + 0.5 * rng.normal(size=(k, m, n))]) for p in (a, b)
-            ]
-            out.append(RobustMatrixGame.hull(nominal, verts))
-    return out
-
-
 @pytest.mark.parametrize("kind", ["hull", "box", "ball"])
 def test_nature_choice_makes_the_profile_a_nash_equilibrium(kind: str) -> None:
     """At a robust equilibrium, nature's arrays lie in the sets, attain the worst case, and the
@@ -227,7 +209,7 @@ def test_nature_choice_makes_the_profile_a_nash_equilibrium(kind: str) -> None:
     Before the tolerance-based active-vertex filter, 5 of these 20 hull games failed (Nash gap
     up to 0.25 in nature's game): a 1e-9 filter dropped vertices the LP had weighted.
     """
-    for game in _nature_games(kind, 20, seed=7):
+    for game in _random_robust_games(kind, 20, seed=7, most_actions=5, hull_arrays=None):
         res = solve_robust_nash(game, with_nature=False)
         assert res.converged
         nat = nature_choice(game, res.strategies)

@@ -17,14 +17,13 @@ import pytest
 
 from robust_marl.games import (
     BallSet,
-    BoxSet,
-    HullSet,
     MarkovGame,
     MatrixGame,
     RobustMatrixGame,
     robust_value_iteration,
     solve_robust_nash,
 )
+from robust_marl.games.robust_game import rescaled
 from robust_marl.games.robust_n_player import solve_robust_nash_n_player
 from robust_marl.games.value_iteration import markov_perfect_gap
 
@@ -172,25 +171,13 @@ def _scaled_games() -> list[RobustMatrixGame]:
     return out
 
 
-def _times(game: RobustMatrixGame, k: float) -> RobustMatrixGame:
-    sets: list[HullSet | BoxSet | BallSet] = []
-    for s in game.sets:
-        if isinstance(s, HullSet):
-            sets.append(HullSet(s.vertices * k))
-        elif isinstance(s, BoxSet):
-            sets.append(BoxSet(s.lower * k, s.upper * k))
-        else:
-            sets.append(BallSet(s.center * k, s.radius * k))
-    return RobustMatrixGame(MatrixGame([p * k for p in game.nominal.payoffs]), sets)
-
-
 def test_scaled_games_get_the_same_strategies_and_relative_gaps() -> None:
     from robust_marl.games import robust_nash_gap
 
     for game in _scaled_games():
         results = {}
         for k in (1e-6, 1.0, 1e6):
-            scaled = _times(game, k)
+            scaled = rescaled(game, k)
             res = solve_robust_nash(scaled)
             biggest = max(float(np.abs(p).max()) for p in scaled.nominal.payoffs)
             assert res.converged
