@@ -78,19 +78,12 @@ class M3DDPG(MADDPG):
             out[a] = (actions[a].detach() - eps * unit).clamp(-1.0, 1.0)
         return out
 
-    def critic_target(
-        self,
-        batch: MultiAgentBatch,
-        agent: str,
-        reward: torch.Tensor,
-        next_actions: Mapping[str, torch.Tensor] | None = None,
-    ) -> torch.Tensor:
+    def target_next_actions(
+        self, batch: MultiAgentBatch, agent: str, next_actions: Mapping[str, torch.Tensor]
+    ) -> dict[str, torch.Tensor]:
         """MADDPG's target at the others' worst next actions under ``Q'_i``."""
-        if next_actions is None:
-            next_actions = self.target_policy_actions(batch.next_obs)
         x_next = self.critic_inputs(batch, nxt=True)
-        moved = self.worst_others(self.target_critics[agent], x_next, next_actions, agent)
-        return super().critic_target(batch, agent, reward, moved)
+        return self.worst_others(self.target_critics[agent], x_next, next_actions, agent)
 
     def actor_loss(self, batch: MultiAgentBatch, agent: str) -> torch.Tensor:
         """``-Q_i(x, mu_i(o_i), a_{-i} + delta_{-i})``, the moves taken at ``mu_i(o_i)``."""

@@ -6,12 +6,13 @@ agents' observations (``critic_input="obs"``) or the env's ``state()`` vector
 (``critic_input="state"``, the god camera). Targets use soft-updated
 target networks; exploration adds Gaussian noise in the actors' [-1, 1] scale.
 
-The update is split into small pieces that the robust learner reuses:
+The update is split into small pieces that the robust learner and M3DDPG reuse:
 :meth:`MADDPG.sample_batch`, :meth:`MADDPG.reward_for` (the reward a critic
 regresses on; the robust learner substitutes nature's choice),
-:meth:`MADDPG.critic_target`, :meth:`MADDPG.critic_loss`,
-:meth:`MADDPG.actor_loss`, :meth:`MADDPG.update_agent` and
-:meth:`MADDPG.soft_update_targets`.
+:meth:`MADDPG.target_next_actions` (the joint next action a target is taken at;
+M3DDPG moves the others'), :meth:`MADDPG.critic_target`,
+:meth:`MADDPG.critic_loss`, :meth:`MADDPG.actor_loss`,
+:meth:`MADDPG.update_agent` and :meth:`MADDPG.soft_update_targets`.
 
 Frozen agents (stage 2's fixed-policy opponents) act with their actor, without
 noise, and are never updated; :meth:`MADDPG.load_actor` loads one from a
@@ -277,6 +278,13 @@ class MADDPG(Learner):
         """The reward agent's critic regresses on (the stored scalar here)."""
         return batch.rewards[agent]
 
+    def target_next_actions(
+        self, batch: MultiAgentBatch, agent: str, next_actions: Mapping[str, torch.Tensor]
+    ) -> Mapping[str, torch.Tensor]:
+        """The joint next action ``agent``'s target evaluates ``Q'_i`` at: the target
+        actors' ``a'`` here (M3DDPG moves the others' to their worst nearby)."""
+        return next_actions
+
     def critic_target(
         self,
         batch: MultiAgentBatch,
@@ -288,6 +296,7 @@ class MADDPG(Learner):
         critics, the smaller of the two target critics' values)."""
         if next_actions is None:
             next_actions = self.target_policy_actions(batch.next_obs)
+        next_actions = self.target_next_actions(batch, agent, next_actions)
         with torch.no_grad():
             x_next = self.critic_inputs(batch, nxt=True)
             joint = self.joint_action(next_actions)
