@@ -9,6 +9,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import FrameType
 from typing import Any
@@ -26,33 +27,27 @@ from robust_marl.common.training import (
 )
 
 
+@dataclass(eq=False)
 class RunLogger(Callback):
     """Progress bar (steps, episodes, mean return, completion %, steps/s, ETA) and
     metrics rows every ``every`` steps."""
 
-    def __init__(
-        self,
-        every: int,
-        log: CsvLog,
-        episodes: list[dict[str, float]],
-        tb: Any = None,
-        progress: bool = True,
-    ) -> None:
-        self.every = every
-        self.log = log
-        self.episodes = episodes
-        self.tb = tb
-        self.progress = progress
-        self.bar: tqdm[Any] | None = None
-        self.count = 0
-        self.recent: deque[dict[str, float]] = deque(maxlen=20)
-        self._sums: dict[str, float] = {}
-        self._n: dict[str, int] = {}
-        self._window: list[dict[str, float]] = []
-        self._t0 = time.perf_counter()
-        self._step0 = 0
-        self._base = 0  # the step of the last report: a rollout's progress counts from it
-        self._postfix: dict[str, Any] = {}
+    every: int
+    log: CsvLog
+    episodes: list[dict[str, float]]
+    tb: Any = None
+    progress: bool = True
+    bar: tqdm[Any] | None = field(default=None, init=False)
+    count: int = field(default=0, init=False)
+    recent: deque[dict[str, float]] = field(default_factory=lambda: deque(maxlen=20), init=False)
+    _sums: dict[str, float] = field(default_factory=dict, init=False)
+    _n: dict[str, int] = field(default_factory=dict, init=False)
+    _window: list[dict[str, float]] = field(default_factory=list, init=False)
+    _t0: float = field(default_factory=time.perf_counter, init=False)
+    _step0: int = field(default=0, init=False)
+    #: The step of the last report: a rollout's progress counts from it.
+    _base: int = field(default=0, init=False)
+    _postfix: dict[str, Any] = field(default_factory=dict, init=False)
 
     def on_start(self, ctx: TrainContext) -> None:
         """Open the progress bar and start the clock for steps per second (from a resumed step)."""
@@ -137,39 +132,28 @@ class RunLogger(Callback):
             self.bar.close()
 
 
+@dataclass(eq=False)
 class PeriodicEval(Callback):
     """Evaluates every ``every`` steps and at the end (not after a stop signal); keeps
     the best evaluated policy in ``best_path``.
 
-    ``best`` (a resumed run's record) is the score to beat: ``best_path`` is replaced
-    only by a better evaluation, and ``on_best`` writes the record after it (so a
-    kill between the two leaves a record older than the file, which the resume
+    ``record`` (a resumed run's best evaluation) is the score to beat: ``best_path`` is
+    replaced only by a better evaluation, and ``on_best`` writes the record after it (so
+    a kill between the two leaves a record older than the file, which the resume
     notices). ``last_step``: the step of the run's last logged evaluation, so that a
     resumed run does not evaluate that step twice.
     """
 
-    def __init__(
-        self,
-        evaluate: Callable[[Any], EvalResult],
-        every: int,
-        log: CsvLog,
-        stopper: GracefulStop,
-        tb: Any = None,
-        best_path: Path | None = None,
-        best: BestEval | None = None,
-        on_best: Callable[[BestEval], None] | None = None,
-        last_step: int = -1,
-    ) -> None:
-        self.evaluate = evaluate
-        self.best_path = best_path
-        self.record = best
-        self.on_best = on_best
-        self.every = every
-        self.log = log
-        self.stopper = stopper
-        self.tb = tb
-        self.last: dict[str, float] = {}
-        self.last_step = last_step
+    evaluate: Callable[[Any], EvalResult]
+    every: int
+    log: CsvLog
+    stopper: GracefulStop
+    tb: Any = None
+    best_path: Path | None = None
+    record: BestEval | None = None
+    on_best: Callable[[BestEval], None] | None = None
+    last_step: int = -1
+    last: dict[str, float] = field(default_factory=dict, init=False)
 
     @property
     def best(self) -> dict[str, float]:

@@ -251,7 +251,7 @@ def _session(
                     stopper,
                     tb,
                     run.best_checkpoint,
-                    best=best,
+                    record=best,
                     on_best=lambda b: write_best(run, b),
                     last_step=log.last_step("eval/"),
                 )
