@@ -154,6 +154,7 @@ class LaneBot:
 Policy = Callable[[Any], Any]
 
 
+@dataclass(eq=False)
 class PolicyBot:
     """A car driven by a frozen policy on its own observation.
 
@@ -163,22 +164,17 @@ class PolicyBot:
     :class:`~racing.envs.race_env.ActionMap`) into (steering, speed).
     """
 
-    def __init__(
-        self,
-        policy: Policy,
-        action_map: Callable[[Any], tuple[float, float]],
-        observation: Literal["state", "camera"] = "state",
-        frame_stack: int = 1,
-    ) -> None:
-        if observation not in ("state", "camera"):
+    policy: Policy
+    action_map: Callable[[Any], tuple[float, float]]
+    observation: Literal["state", "camera"] = "state"
+    frame_stack: int = 1
+
+    def __post_init__(self) -> None:
+        if self.observation not in ("state", "camera"):
             raise RacingError(
-                f"PolicyBot observation must be 'state' or 'camera', got {observation!r}"
+                f"PolicyBot observation must be 'state' or 'camera', got {self.observation!r}"
             )
-        self.policy = policy
-        self.action_map = action_map
-        self.observation = observation
-        self.frame_stack = frame_stack
-        self._frames: deque[Any] = deque(maxlen=frame_stack)
+        self._frames: deque[Any] = deque(maxlen=self.frame_stack)
 
     def reset(self, rng: np.random.Generator, control_hz: float = 15.0) -> None:
         """Start an episode: drop the stacked frames, so the first camera view fills the stack."""
