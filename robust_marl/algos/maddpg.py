@@ -12,7 +12,8 @@ regresses on; the robust learner substitutes nature's choice),
 :meth:`MADDPG.target_next_actions` (the joint next action a target is taken at;
 M3DDPG moves the others'), :meth:`MADDPG.critic_target`,
 :meth:`MADDPG.critic_loss`, :meth:`MADDPG.actor_loss`,
-:meth:`MADDPG.update_agent` and :meth:`MADDPG.soft_update_targets`.
+:meth:`MADDPG.update_agent` (then :meth:`MADDPG.further_steps`, the robust
+learner's term critic and nature) and :meth:`MADDPG.soft_update_targets`.
 
 Frozen agents (stage 2's fixed-policy opponents) act with their actor, without
 noise, and are never updated; :meth:`MADDPG.load_actor` loads one from a
@@ -342,7 +343,8 @@ class MADDPG(Learner):
         agent: str,
         next_actions: Mapping[str, torch.Tensor] | None = None,
     ) -> dict[str, float]:
-        """One critic step, then (every ``policy_delay`` updates) one actor step, for ``agent``."""
+        """One critic step, then (every ``policy_delay`` updates) one actor step, for
+        ``agent``; then :meth:`further_steps`."""
         target = self.critic_target(batch, agent, self.reward_for(batch, agent), next_actions)
         c_loss = self.critic_loss(batch, agent, target)
         self._step(self.critic_opts[agent], c_loss, self._critic_params[agent])
@@ -351,7 +353,12 @@ class MADDPG(Learner):
             a_loss = self.actor_loss(batch, agent)
             self._step(self.actor_opts[agent], a_loss, self._params[f"actor/{agent}"])
             metrics[f"losses/actor/{agent}"] = a_loss.item()
+        self.further_steps(batch, agent, metrics)
         return metrics
+
+    def further_steps(self, batch: MultiAgentBatch, agent: str, metrics: dict[str, float]) -> None:
+        """Optimiser steps of ``agent``'s other networks after its critic and actor, their
+        losses added to ``metrics``: none here (the robust learner's term critic and nature)."""
 
     def _policy_turn(self) -> bool:
         """Whether this update also steps the actors and the targets (TD3's delay)."""

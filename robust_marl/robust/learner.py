@@ -236,17 +236,11 @@ class RobustMADDPG(MADDPG):
             return weighted_sum(w, self.current_terms(batch, agent)).mean()
         return weighted_sum(w, batch.extras["terms"][agent]).mean()
 
-    def update_agent(
-        self,
-        batch: MultiAgentBatch,
-        agent: str,
-        next_actions: Mapping[str, torch.Tensor] | None = None,
-    ) -> dict[str, float]:
-        """MADDPG's critic and actor steps, then the term critic's and (every
+    def further_steps(self, batch: MultiAgentBatch, agent: str, metrics: dict[str, float]) -> None:
+        """After MADDPG's critic and actor steps, the term critic's and (every
         ``nature_every`` updates) nature's; a singleton set skips both."""
-        metrics = super().update_agent(batch, agent, next_actions)
         if self.weight_sets[agent].is_singleton:
-            return metrics
+            return
         if agent in self.term_critics:
             t_loss = self.term_critic_loss(batch, agent)
             self._step(self.term_opts[agent], t_loss, self._params[f"term_critic/{agent}"])
@@ -255,7 +249,6 @@ class RobustMADDPG(MADDPG):
             loss = self.nature_loss(batch, agent)
             self._step(self.nature_opts[agent], loss, self._params[f"nature/{agent}"])
             metrics[f"losses/nature/{agent}"] = float(loss.item())
-        return metrics
 
     def nature_point(self, agent: str, centralised: Sequence[Any]) -> FloatArray:
         """Nature's weighting for one centralised input (``[state]`` or all observations)."""
