@@ -103,7 +103,7 @@ def main() -> None:
     # DeepRacer's lidar (64 beams, noise, 1 cm steps) alone, and its sector output.
     out["lidar_1car"] = median_of(bench_single, n, track, observation="lidar")
     out["sector_lidar_1car"] = median_of(
-        bench_single, n, track, observation="lidar", lidar={"kind": "SECTOR_LIDAR"}
+        bench_single, n, track, observation="lidar", lidar={"output": "SECTOR_LIDAR"}
     )
     if args.only_state_lidar:
         out["machine_after"] = machine_reference()

@@ -28,7 +28,7 @@ from racing.errors import RacingError, dataclass_options
 from racing.race.view import Driver
 from racing.rewards.terms import RewardConfig
 from racing.sensing.camera_config import CameraConfig
-from racing.sensing.lidar import LidarConfig
+from racing.sensing.lidar import LidarConfig, lidar_options
 from racing.sensing.randomization import ImageRandomization
 from racing.sim.obstacles import ObstacleConfig
 from racing.sim.track import Track
@@ -70,8 +70,8 @@ class RaceSpec:
     ``opponent_features``: the k nearest other cars appended to the state
     observation (:mod:`racing.envs.opponent_features`; 0: none).
     ``lidar``: a :class:`~racing.sensing.lidar.LidarConfig` or a dict of its
-    fields (DeepRacer's LIDAR, SECTOR_LIDAR or DISCRETIZED_SECTOR_LIDAR; defaults
-    are DeepRacer's), read with ``observation="lidar"`` or ``"camera_lidar"``.
+    fields (``output``: DeepRacer's LIDAR, SECTOR_LIDAR or DISCRETIZED_SECTOR_LIDAR,
+    the older key ``kind`` is read as it; defaults are DeepRacer's), read with ``observation="lidar"`` or ``"camera_lidar"``.
     ``image_randomization``: camera perturbations for sim-to-real (an
     :class:`~racing.sensing.randomization.ImageRandomization` or a dict of its
     fields; None: clean frames), drawn from the env's seeded generator.
@@ -155,7 +155,7 @@ class RaceSpec:
             return LidarConfig()
         if isinstance(self.lidar, LidarConfig):
             return self.lidar
-        return LidarConfig(**dataclass_options(LidarConfig, self.lidar, "lidar"))
+        return LidarConfig(**dataclass_options(LidarConfig, lidar_options(self.lidar), "lidar"))
 
     def randomization_config(self) -> ImageRandomization | None:
         """The image randomisation as a config (None: off)."""

@@ -10,7 +10,7 @@ The sensor sits at the car's centre, in the plane of the road: borders are
 walls (the painted lines of the real track are seen as the lidar of a car on a
 walled track would see them), boxes and other cars their footprint rectangles.
 
-Three outputs, by DeepRacer's sensor names (``LidarConfig.kind``):
+Three outputs, by DeepRacer's sensor names (``LidarConfig.output``):
 
 * ``"LIDAR"``: the ``samples`` ranges, metres.
 * ``"SECTOR_LIDAR"``: ``sectors`` (8) equal groups of beams, each 1.0 when its
@@ -28,8 +28,9 @@ of segments, are tested against every beam. Both loops are Numba-compiled.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -37,15 +38,19 @@ from numpy.typing import NDArray
 from racing.errors import RacingError
 from racing.sim.track import Track
 
-LidarKind = Literal["LIDAR", "SECTOR_LIDAR", "DISCRETIZED_SECTOR_LIDAR"]
+LidarOutput = Literal["LIDAR", "SECTOR_LIDAR", "DISCRETIZED_SECTOR_LIDAR"]
 _DEFAULT_CLIP = {"SECTOR_LIDAR": 0.5, "DISCRETIZED_SECTOR_LIDAR": 2.0}
+#: Older names of :class:`LidarConfig` fields still read (presets, run folders' config,
+#: env options): old name -> field.
+LIDAR_ALIASES = {"kind": "output"}
 
 
 @dataclass(frozen=True)
 class LidarConfig:
     """The lidar's beams, range, noise and output (DeepRacer's simapp defaults)."""
 
-    kind: LidarKind = "LIDAR"
+    output: LidarOutput = "LIDAR"
+    """Which of DeepRacer's three lidar outputs the sensor gives (module docstring)."""
     samples: int = 64
     min_angle_deg: float = -150.0
     max_angle_deg: float = 150.0
@@ -61,10 +66,10 @@ class LidarConfig:
     """Sector threshold: 0.5 m for SECTOR_LIDAR, 2.0 m for DISCRETIZED_SECTOR_LIDAR."""
 
     def __post_init__(self) -> None:
-        if self.kind not in ("LIDAR", "SECTOR_LIDAR", "DISCRETIZED_SECTOR_LIDAR"):
+        if self.output not in ("LIDAR", "SECTOR_LIDAR", "DISCRETIZED_SECTOR_LIDAR"):
             raise RacingError(
-                "lidar kind must be 'LIDAR', 'SECTOR_LIDAR' or 'DISCRETIZED_SECTOR_LIDAR', "
-                f"got {self.kind!r}"
+                "lidar output must be 'LIDAR', 'SECTOR_LIDAR' or 'DISCRETIZED_SECTOR_LIDAR', "
+                f"got {self.output!r}"
             )
         if self.samples < 1:
             raise RacingError(f"lidar samples must be >= 1, got {self.samples}")
@@ -78,7 +83,7 @@ class LidarConfig:
             )
         if self.resolution < 0 or self.noise_std < 0:
             raise RacingError("lidar resolution and noise_std must be >= 0")
-        if self.kind != "LIDAR":
+        if self.output != "LIDAR":
             if self.sectors < 1 or self.samples % self.sectors:
                 raise RacingError(
                     f"lidar samples ({self.samples}) must split evenly into sectors ({self.sectors})"
@@ -93,27 +98,42 @@ class LidarConfig:
     @property
     def clip(self) -> float:
         """The sector threshold in force."""
-        return self.clip_distance if self.clip_distance is not None else _DEFAULT_CLIP[self.kind]
+        return self.clip_distance if self.clip_distance is not None else _DEFAULT_CLIP[self.output]
 
     @property
     def size(self) -> int:
         """Length of the observation vector."""
-        if self.kind == "LIDAR":
+        if self.output == "LIDAR":
             return self.samples
-        if self.kind == "SECTOR_LIDAR":
+        if self.output == "SECTOR_LIDAR":
             return self.sectors
         return self.sectors * self.values_per_sector
 
     @property
     def low_high(self) -> tuple[float, float]:
         """Bounds of every observation value."""
-        return (self.min_range, self.max_range) if self.kind == "LIDAR" else (0.0, 1.0)
+        return (self.min_range, self.max_range) if self.output == "LIDAR" else (0.0, 1.0)
 
     def angles(self) -> NDArray[np.float64]:
         """Beam angles relative to the car's heading, radians, ascending (right to left)."""
         if self.samples == 1:
             return np.array([math.radians(0.5 * (self.min_angle_deg + self.max_angle_deg))])
         return np.radians(np.linspace(self.min_angle_deg, self.max_angle_deg, self.samples))
+
+
+def lidar_options(options: Mapping[str, Any]) -> dict[str, Any]:
+    """``options`` (a dict of :class:`LidarConfig` fields) with an older field name read
+    as the field it became (:data:`LIDAR_ALIASES`: ``kind`` -> ``output``)."""
+    out = dict(options)
+    for old, new in LIDAR_ALIASES.items():
+        if old in out:
+            if new in out:
+                raise RacingError(
+                    f"lidar options {old!r} and {new!r} are one option under its older and "
+                    f"its current name: give {new!r} only"
+                )
+            out[new] = out.pop(old)
+    return out
 
 
 def rectangle_segments(
@@ -236,13 +256,13 @@ class Lidar:
 
 
 def sector_output(config: LidarConfig, ranges: NDArray[np.float64]) -> NDArray[np.float32]:
-    """Ranges turned into the ``config.kind`` output (ranges unchanged for "LIDAR")."""
+    """Ranges turned into the ``config.output`` form (ranges unchanged for "LIDAR")."""
     from racing.sensing.lidar_kernels import _sectors
 
-    if config.kind == "LIDAR":
+    if config.output == "LIDAR":
         return ranges.astype(np.float32)
     out = np.zeros(config.size, dtype=np.float32)
-    onehot = config.kind == "DISCRETIZED_SECTOR_LIDAR"
+    onehot = config.output == "DISCRETIZED_SECTOR_LIDAR"
     _sectors(ranges, config.sectors, config.values_per_sector, config.clip, onehot, out)
     return out
 
@@ -257,4 +277,12 @@ def __getattr__(name: str) -> object:
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-__all__ = ["Lidar", "LidarConfig", "LidarKind", "rectangle_segments", "sector_output"]
+__all__ = [
+    "LIDAR_ALIASES",
+    "Lidar",
+    "LidarConfig",
+    "LidarOutput",
+    "lidar_options",
+    "rectangle_segments",
+    "sector_output",
+]

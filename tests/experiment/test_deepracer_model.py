@@ -48,7 +48,7 @@ def test_continuous_stereo_lidar_model_with_its_reward(tmp_path: Path) -> None:
     env, learner = preset["env"], preset["learner"]
     assert env["action_space"] == "continuous"
     assert env["steering_range"] == [-20.0, 20.0] and env["speed_range"] == [1.0, 3.0]
-    assert env["observation"] == "camera_lidar" and env["lidar"] == {"kind": "SECTOR_LIDAR"}
+    assert env["observation"] == "camera_lidar" and env["lidar"] == {"output": "SECTOR_LIDAR"}
     assert env["camera"] == {"stereo": True} and env["frame_stack"] == 2 and env["track"] == "oval"
     assert Path(env["reward"]) == (CONTINUOUS / "reward_function.py").resolve()
     assert learner["value_loss"] == "mse" and learner["cnn"]["channels"] == [32, 32, 64, 64]
@@ -72,7 +72,7 @@ def test_import_prints_a_preset_that_loads_and_trains(
     my = tmp_path / "my.toml"
     my.write_text(text)
     config = load_preset(my)
-    assert config["env"]["lidar"]["kind"] == "SECTOR_LIDAR"
+    assert config["env"]["lidar"]["output"] == "SECTOR_LIDAR"
     assert config["learner"]["value_loss"] == "mse"
     # Trained directly: the discrete list drives PPO's categorical policy.
     out = tmp_path / "run"

@@ -231,3 +231,27 @@ def test_the_old_observation_name_both_reads_as_camera_state() -> None:
     assert RaceSpec(observation="both").observation == "camera_state"  # type: ignore[arg-type]
     assert MultiCarSpec(observation="both").observation == "camera_state"  # type: ignore[arg-type]
     assert RaceSpec(observation="camera_state").observation == "camera_state"
+
+
+def test_the_old_lidar_key_kind_reads_as_output(tmp_path: Path) -> None:
+    """``env.lidar.kind`` (the field's older name) is still read, in a preset file, a
+    --set and the env's spec, and comes out as ``output``; both at once is one line."""
+    from racing.envs import MultiCarSpec, RaceSpec
+
+    preset = tmp_path / "old_lidar.toml"
+    demo = load_preset("demo")
+    demo["env"]["lidar"] = {"kind": "DISCRETIZED_SECTOR_LIDAR"}
+    preset.write_text(dump_toml(demo))
+    config = load_preset(preset)
+    assert config["env"]["lidar"] == {"output": "DISCRETIZED_SECTOR_LIDAR"}
+    assert 'output = "DISCRETIZED_SECTOR_LIDAR"' in dump_toml(config)  # a run's config.toml
+    config = load_preset("demo", ['env.lidar={kind="SECTOR_LIDAR"}'])
+    assert config["env"]["lidar"] == {"output": "SECTOR_LIDAR"}
+    config = load_preset("demo", ['env.lidar.kind="DISCRETIZED_SECTOR_LIDAR"'])
+    assert config["env"]["lidar"] == {"output": "DISCRETIZED_SECTOR_LIDAR"}
+    with pytest.raises(PresetError, match="env.lidar.kind is the older name of env.lidar.output"):
+        load_preset("demo", ['env.lidar={kind="SECTOR_LIDAR", output="LIDAR"}'])
+    for spec in (RaceSpec, MultiCarSpec):
+        got = spec(lidar={"kind": "SECTOR_LIDAR"}).lidar_config()
+        assert got == spec(lidar={"output": "SECTOR_LIDAR"}).lidar_config()
+        assert got.output == "SECTOR_LIDAR"

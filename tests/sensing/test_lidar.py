@@ -114,20 +114,20 @@ def test_sector_outputs_follow_deepracers_filters() -> None:
     ranges[20] = 0.5  # sector 2: at 0.5 m, not inside
     ranges[40] = 1.99  # sector 5: in the last bin below 2.0 m
     ranges[50] = 2.0  # sector 6: at the clip distance: nothing detected
-    sector = sector_output(LidarConfig(kind="SECTOR_LIDAR"), ranges)
+    sector = sector_output(LidarConfig(output="SECTOR_LIDAR"), ranges)
     np.testing.assert_array_equal(sector, [1, 1, 0, 0, 0, 0, 0, 0])
-    disc = sector_output(LidarConfig(kind="DISCRETIZED_SECTOR_LIDAR"), ranges).reshape(8, 8)
+    disc = sector_output(LidarConfig(output="DISCRETIZED_SECTOR_LIDAR"), ranges).reshape(8, 8)
     want = np.zeros((8, 8))
     want[0, 1] = 1  # floor(0.3 / 0.25)
     want[1, 1] = 1  # floor(0.49 / 0.25)
     want[2, 2] = 1  # floor(0.5 / 0.25)
     want[5, 7] = 1  # floor(1.99 / 0.25)
     np.testing.assert_array_equal(disc, want)
-    assert LidarConfig(kind="DISCRETIZED_SECTOR_LIDAR", clip_distance=4.0).clip == 4.0
+    assert LidarConfig(output="DISCRETIZED_SECTOR_LIDAR", clip_distance=4.0).clip == 4.0
     with pytest.raises(RacingError, match="split evenly"):
-        LidarConfig(kind="SECTOR_LIDAR", samples=60, sectors=8)
-    with pytest.raises(RacingError, match="lidar kind"):
-        LidarConfig(kind="RADAR")  # type: ignore[arg-type]
+        LidarConfig(output="SECTOR_LIDAR", samples=60, sectors=8)
+    with pytest.raises(RacingError, match="lidar output"):
+        LidarConfig(output="RADAR")  # type: ignore[arg-type]
 
 
 def test_the_env_lidar_sees_boxes_and_bot_cars() -> None:
@@ -163,7 +163,7 @@ def test_the_env_lidar_sees_boxes_and_bot_cars() -> None:
 def test_lidar_observations_pass_check_env_and_repeat_with_the_seed() -> None:
     for options in (
         {"observation": "lidar"},
-        {"observation": "lidar", "lidar": {"kind": "DISCRETIZED_SECTOR_LIDAR"}},
+        {"observation": "lidar", "lidar": {"output": "DISCRETIZED_SECTOR_LIDAR"}},
         {"observation": "camera_lidar", "camera": {"width": 64, "height": 48}},
     ):
         env = make_env("time_trial", track="oval", **options)

@@ -74,7 +74,7 @@ from racing.experiment.config.schema import (
 )
 from racing.rewards.terms import TERM_NAMES
 from racing.sensing.camera_config import CameraConfig
-from racing.sensing.lidar import LidarConfig
+from racing.sensing.lidar import LIDAR_ALIASES, LidarConfig
 from racing.sensing.randomization import ImageRandomization
 from racing.sim.obstacles import ObstacleConfig
 
@@ -136,7 +136,7 @@ _ENV_VALUE_RULES: dict[str, ValueRule] = {
     "steering_range": ListOf(Scalar(float), 2),
     "reward": AnyOf(Scalar(str), _REWARD_WEIGHTS),
     "camera": dataclass_table(CameraConfig),
-    "lidar": dataclass_table(LidarConfig),
+    "lidar": dataclass_table(LidarConfig, aliases=LIDAR_ALIASES),
     "obstacles": AnyOf(Scalar(int), dataclass_table(ObstacleConfig)),
     "bots": ListOf(dataclass_table(LaneBotConfig)),
     "image_randomization": dataclass_table(ImageRandomization),

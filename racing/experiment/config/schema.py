@@ -228,15 +228,20 @@ class AnyOf(ValueRule):
 
 
 class Table(ValueRule):
-    """A table with known keys; an unknown key names the closest valid one."""
+    """A table with known keys; an unknown key names the closest valid one. ``aliases``
+    maps older keys to the key they became (the value comes back under the new key)."""
 
     name = "a table"
 
     def __init__(
-        self, fields: Mapping[str, ValueRule], doc: Mapping[str, str] | None = None
+        self,
+        fields: Mapping[str, ValueRule],
+        doc: Mapping[str, str] | None = None,
+        aliases: Mapping[str, str] | None = None,
     ) -> None:
         self.fields = dict(fields)
         self.doc = dict(doc or {})
+        self.aliases = dict(aliases or {})
 
     def check(self, value: Any, key: str, source: str) -> Any:
         """Check each key against its field's rule; an unknown key errs, with a suggestion."""
@@ -244,7 +249,12 @@ class Table(ValueRule):
             raise self.fail(value, key, source)
         out: dict[str, Any] = {}
         prefix = f"{key}." if key else ""
-        for k, v in value.items():
+        for given, v in value.items():
+            k = self.aliases.get(given, given)
+            if k != given and k in value:
+                raise PresetError(
+                    f"{source}: {prefix + given} is the older name of {prefix + k}: give {k} only"
+                )
             if k not in self.fields:
                 valid = [f"{prefix}{f}" for f in self.fields]
                 raise PresetError(
@@ -305,15 +315,19 @@ def rule_for_hint(hint: Any) -> ValueRule:
     raise TypeError(f"no preset rule for type {hint!r}")
 
 
-def dataclass_table(cls: type, exclude: Sequence[str] = ()) -> Table:
-    """A Table whose keys are the fields of dataclass ``cls`` (typed from its hints)."""
+def dataclass_table(
+    cls: type, exclude: Sequence[str] = (), aliases: Mapping[str, str] | None = None
+) -> Table:
+    """A Table whose keys are the fields of dataclass ``cls`` (typed from its hints);
+    ``aliases``: older keys still read, as the field each became."""
     hints = typing.get_type_hints(cls)
     return Table(
         {
             f.name: rule_for_hint(hints[f.name])
             for f in dataclasses.fields(cls)
             if f.name not in exclude
-        }
+        },
+        aliases=aliases,
     )
 
 

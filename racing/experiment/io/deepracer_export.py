@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from racing.errors import RacingError
+from racing.sensing.lidar import lidar_options
 
 #: ``model_metadata.json``'s ``version`` written: the simulation application's
 #: metadata version with continuous action spaces (deepracer-for-cloud documents 5).
@@ -71,7 +72,7 @@ def _sensors(config: dict[str, Any]) -> list[str]:
     camera = env.get("camera") or {}
     sensors = ["STEREO_CAMERAS" if camera.get("stereo") else "FRONT_FACING_CAMERA"]
     if obs == "camera_lidar":
-        lidar = str((env.get("lidar") or {}).get("kind", "LIDAR"))
+        lidar = str(lidar_options(env.get("lidar") or {}).get("output", "LIDAR"))
         sensors.append(lidar if lidar in LIDAR_SENSORS else "LIDAR")
     return sensors
 

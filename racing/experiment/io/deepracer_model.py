@@ -13,7 +13,7 @@ What carries over, field by field:
     ``env.steering_range`` and ``env.speed_range``.
     ``sensor``: FRONT_FACING_CAMERA gives the camera observation, STEREO_CAMERAS
     the stereo camera; LIDAR, SECTOR_LIDAR or DISCRETIZED_SECTOR_LIDAR beside a
-    camera give ``observation = "camera_lidar"`` with that ``env.lidar.kind``.
+    camera give ``observation = "camera_lidar"`` with that ``env.lidar.output``.
     ``neural_network``: DEEP_CONVOLUTIONAL_NETWORK_SHALLOW is the 3-layer CNN
     (32 8x8/4, 64 4x4/2, 64 3x3/1, then 512 features); DEEP_CONVOLUTIONAL_NETWORK
     and _DEEP are DeepRacer's 4-layer stacks (see :data:`NETWORKS`).
@@ -251,7 +251,7 @@ def _observation(src: Path, meta: dict[str, Any]) -> dict[str, Any]:
     if "STEREO_CAMERAS" in sensors:
         env["camera"] = {"stereo": True}
     if lidars:
-        env["lidar"] = {"kind": lidars[0]}
+        env["lidar"] = {"output": lidars[0]}
     return env
 
 
