@@ -38,7 +38,23 @@ def optimal_point_mass_return(
     return float(np.sum(1.0 - d @ np.asarray(weights)))
 
 
-class MeetAtTargetEnv(ParallelEnv):
+class SharedSpacesEnv(ParallelEnv):
+    """A ParallelEnv in which every agent has the same observation space and the same
+    action space: ``_obs_space`` and ``_act_space``, set by the subclass's ``__init__``."""
+
+    _obs_space: spaces.Space
+    _act_space: spaces.Space
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        """Every agent's observation space (one for all agents)."""
+        return self._obs_space
+
+    def action_space(self, agent: str) -> spaces.Space:
+        """Every agent's action space (one for all agents)."""
+        return self._act_space
+
+
+class MeetAtTargetEnv(SharedSpacesEnv):
     """Two masses at ``x_i`` must both reach target ``g``; shared reward.
 
     Agent i observes ``(x_i, g)``; ``state()`` is ``(x_0, x_1, g)``. The action
@@ -61,14 +77,6 @@ class MeetAtTargetEnv(ParallelEnv):
         self._x = np.zeros(2)
         self._g = 0.0
         self._t = 0
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        """Every agent observes ``(x_i, g)``."""
-        return self._obs_space
-
-    def action_space(self, agent: str) -> spaces.Space:
-        """Every agent's displacement, in ``[-max_step, max_step]``."""
-        return self._act_space
 
     def _obs(self) -> dict[str, np.ndarray]:
         return {
@@ -172,7 +180,7 @@ def _dot_frame(rng: np.random.Generator, h: int, w: int, c: int) -> tuple[np.nda
     return frame, 2.0 * (col - 1) / (w - 3) - 1.0
 
 
-class DotParallelEnv(ParallelEnv):
+class DotParallelEnv(SharedSpacesEnv):
     """Each of ``n_agents`` sees its own dot frame ``(H, W, C)`` and reports the
     dot's x position in ``[-1, 1]``: reward ``1 - |a - x|``, one step per episode
     (terminated). ``dict_obs=True`` wraps the frame as ``{"camera", "state"}``
@@ -200,14 +208,6 @@ class DotParallelEnv(ParallelEnv):
         self.np_random = np.random.default_rng()
         self._pos = np.zeros(n_agents)
         self._frames: list[np.ndarray] = []
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        """Every agent's frame (or ``{"camera", "state"}`` with ``dict_obs``)."""
-        return self._obs_space
-
-    def action_space(self, agent: str) -> spaces.Space:
-        """Every agent's guess of its dot's x, in [-1, 1]."""
-        return self._act_space
 
     def state(self) -> np.ndarray:
         """The dots' x positions: the answer, so a centralised critic can learn Q quickly."""

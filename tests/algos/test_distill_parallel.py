@@ -8,7 +8,6 @@ import numpy as np
 import pytest
 import torch
 from gymnasium import spaces
-from pettingzoo import ParallelEnv
 
 from robust_marl.algos.distill import DAggerConfig, Regressor, dagger
 from robust_marl.algos.distill_parallel import (
@@ -21,6 +20,7 @@ from robust_marl.algos.distill_parallel import (
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.algos.mappo import MAPPO, MAPPOConfig
 from robust_marl.common.nets import CNNSpec
+from robust_marl.common.toy_envs import SharedSpacesEnv
 from tests.algos.test_distill import H, W, frame_of
 
 CNN = CNNSpec(channels=(8,), kernels=(3,), strides=(2,), out_dim=32)
@@ -31,7 +31,7 @@ def teacher_action(car: int, x: float) -> float:
     return float(np.clip(TARGETS[car] - x, -1.0, 1.0))
 
 
-class TwoDots(ParallelEnv):
+class TwoDots(SharedSpacesEnv):
     """Two dots the cars slide sideways; each car sees only its own dot (two stacked
     frames) and its own x (the state). car_1 leaves the race once it is within 0.1
     of its target, car_0 drives the 6 steps: the streams go out at different times."""
@@ -41,24 +41,18 @@ class TwoDots(ParallelEnv):
     def __init__(self) -> None:
         self.possible_agents = ["car_0", "car_1"]
         self.agents: list[str] = []
-        self._space = spaces.Dict(
+        self._obs_space = spaces.Dict(
             {
                 "camera": spaces.Box(0, 255, (H, W, 2), np.uint8),
                 "state": spaces.Box(-1.0, 1.0, (1,), np.float32),
             }
         )
-        self._act = spaces.Box(-1.0, 1.0, (1,), np.float32)
+        self._act_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.state_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.np_random = np.random.default_rng()
         self.x = np.zeros(2)
         self.prev = [frame_of(0.0)] * 2
         self.t = 0
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        return self._space
-
-    def action_space(self, agent: str) -> spaces.Space:
-        return self._act
 
     def state(self) -> np.ndarray:
         return self.x.astype(np.float32)
@@ -204,6 +198,6 @@ def test_teacher_of_labels_each_row_with_its_agents_actor_and_critics_carry_over
 def test_agents_with_different_spaces_are_refused() -> None:
     env = TwoDots()
     other = spaces.Box(-1.0, 1.0, (2,), np.float32)
-    env.action_space = lambda a: other if a == "car_1" else env._act  # type: ignore[method-assign]
+    env.action_space = lambda a: other if a == "car_1" else env._act_space  # type: ignore[method-assign]
     with pytest.raises(Exception, match="one observation and action space"):
         AgentStreams(env)

@@ -249,7 +249,9 @@ def test_the_old_lidar_key_kind_reads_as_output(tmp_path: Path) -> None:
     assert config["env"]["lidar"] == {"output": "SECTOR_LIDAR"}
     config = load_preset("demo", ['env.lidar.kind="DISCRETIZED_SECTOR_LIDAR"'])
     assert config["env"]["lidar"] == {"output": "DISCRETIZED_SECTOR_LIDAR"}
-    with pytest.raises(PresetError, match="env.lidar.kind is the older name of env.lidar.output"):
+    with pytest.raises(
+        PresetError, match=r"env\.lidar\.kind is the older name of env\.lidar\.output"
+    ):
         load_preset("demo", ['env.lidar={kind="SECTOR_LIDAR", output="LIDAR"}'])
     for spec in (RaceSpec, MultiCarSpec):
         got = spec(lidar={"kind": "SECTOR_LIDAR"}).lidar_config()

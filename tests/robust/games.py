@@ -32,6 +32,8 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from robust_marl.common.toy_envs import SharedSpacesEnv
+
 TERM_NAMES = ("first", "second")
 
 
@@ -49,7 +51,7 @@ def _rewards_and_infos(
     return rewards, infos
 
 
-class TwoAgentLineGame(ParallelEnv):
+class TwoAgentLineGame(SharedSpacesEnv):
     """What both games share: two agents, each playing and observing one number in
     [-1, 1]; ``state()`` is the observed number and its negation; a step's rewards are
     the nominal weighting of its term table."""
@@ -62,12 +64,6 @@ class TwoAgentLineGame(ParallelEnv):
         self._obs_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self._act_space = spaces.Box(-1.0, 1.0, (1,), np.float32)
         self.state_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
-
-    def observation_space(self, agent: str) -> spaces.Space:
-        return self._obs_space
-
-    def action_space(self, agent: str) -> spaces.Space:
-        return self._act_space
 
     def observed(self) -> float:
         """The number every agent observes now."""
