@@ -250,7 +250,7 @@ class Table(ValueRule):
         out: dict[str, Any] = {}
         prefix = f"{key}." if key else ""
         for given, v in value.items():
-            k = self.aliases.get(given, given)
+            k = self.aliases.get(given) or given
             if k != given and k in value:
                 raise PresetError(
                     f"{source}: {prefix + given} is the older name of {prefix + k}: give {k} only"
