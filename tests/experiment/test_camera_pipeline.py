@@ -56,7 +56,7 @@ def test_one_command_gives_a_student_run_with_both_phases_timed(
     printed = capsys.readouterr().out
     assert "[1/3 teacher]" in printed and "[2/3 student]" in printed and "[3/3 eval]" in printed
     status = json.loads((out / "run.json").read_text())
-    assert status["status"] == "finished" and status["kind"] == "camera_pipeline"
+    assert status["status"] == "finished" and status["made_by"] == "camera_pipeline"
     for phase in ("teacher", "student", "eval"):
         rec = status["phases"][phase]
         assert rec["wall_s"] > 0 and rec["cpu_s"] > 0 and rec["sessions"] == 1, phase

@@ -375,7 +375,7 @@ def final_evaluation(config: Mapping[str, Any], run: RunPaths, say: Callable[[st
 def _record_phases(run: RunPaths, phases: Mapping[str, Any]) -> None:
     """The student's run.json, with every phase's time and the final evaluation."""
     record = json.loads(run.status.read_text()) if run.status.is_file() else {}
-    record["kind"] = "camera_pipeline"
+    record["made_by"] = "camera_pipeline"
     record["phases"] = {
         name: {k: v for k, v in rec.items() if k != "status"} for name, rec in phases.items()
     }

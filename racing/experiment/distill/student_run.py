@@ -185,7 +185,7 @@ def distill_run(
         plot_curve(log.rows, run.curve, f"{config['name']} (distilled from {t_config['name']})")
         record = {
             "status": "finished",
-            "kind": "distill",
+            "made_by": "distill",  # the command that wrote this run
             "global_step": state["steps"],
             "total_steps": state["steps"],
             "car_steps": state["rows"],
