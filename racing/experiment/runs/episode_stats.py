@@ -41,7 +41,13 @@ RECORD_KEY = "episode_record"
 
 class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
     """Records each finished episode's DeepRacer metrics into a shared list; with
-    ``sink=None`` (an env in a subprocess) into the last step's ``info[RECORD_KEY]``."""
+    ``sink=None`` (an env in a subprocess) into the last step's ``info[RECORD_KEY]``.
+
+    The info it passes up holds only that record: nothing a training loop reads comes
+    from a sub-env's info (the vector env adds ``final_obs`` itself), and a vector env
+    merges every key of every sub-env's info into arrays at each step, which for the
+    race's info (the DeepRacer params dict, the reward terms) costs more than the
+    camera's render. ``keep_info``: pass the env's info up unchanged instead."""
 
     def __init__(
         self,
@@ -49,11 +55,13 @@ class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
         sink: list[dict[str, float]] | None,
         guard: Guard | None = None,
         reward_name: str = "env.reward",
+        keep_info: bool = False,
     ) -> None:
         super().__init__(env)
         self.sink = sink
         self.guard = guard
         self.reward_name = reward_name
+        self.keep_info = keep_info
         self._ret = 0.0
         self._steps = 0
 
@@ -62,7 +70,8 @@ class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
         self._ret = 0.0
         self._steps = 0
         with self.guard() if self.guard is not None else nullcontext():
-            return self.env.reset(**kwargs)
+            obs, info = self.env.reset(**kwargs)
+        return obs, info if self.keep_info else {}
 
     def step(self, action: Any) -> Any:
         """Step the env; when the episode ends, append its record to ``sink``."""
@@ -71,13 +80,14 @@ class EpisodeStats(gym.Wrapper[Any, Any, Any, Any]):
         self._steps += 1
         check_reward(float(reward), self._steps, self.reward_name)
         self._ret += float(reward)
+        out: dict[str, Any] = info if self.keep_info else {}
         if term or trunc:
             record = episode_record(info, self._ret)
             if self.sink is None:
-                info = {**info, RECORD_KEY: record}
+                out = {**out, RECORD_KEY: record}
             else:
                 self.sink.append(record)
-        return obs, reward, term, trunc, info
+        return obs, reward, term, trunc, out
 
 
 def stats_in_subprocess(
