@@ -197,7 +197,7 @@ def test_bad_pipeline_tables_are_one_line(sets_: list[str], needle: str) -> None
 
 
 def test_a_validation_passes_on_enough_laps_and_few_enough_crashes() -> None:
-    from racing.experiment.distill.pipeline import validation_passed
+    from racing.experiment.distill.teacher_validation import validation_passed
 
     table = {"check_laps_pct": 95.0, "check_crashes": 0}
     assert validation_passed({"laps_completed_pct": 95.0, "crashes": 0.0}, table)

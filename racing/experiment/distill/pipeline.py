@@ -14,14 +14,14 @@ runs three phases into one run directory::
     RUN/eval/eval.json the final evaluation: random starts, ``eval.seed``, ``eval.episodes``
     RUN/pipeline.json  the phases so far (the resume reads it)
 
-The teacher trains in segments of ``teacher.check_every`` steps; after each, its last
-checkpoint drives ``teacher.check_episodes`` random-start episodes of their own (the
-first from seed ``teacher.check_seed``, each next one after the last), and once
-``teacher.check_times`` validations in a row lap at least ``teacher.check_laps_pct``
-percent with at most ``teacher.check_crashes`` crashes the teacher stops (else at its
-budget): a teacher that laps at 90,000 steps is not trained to 240,000. The
-validations' seeds never meet the final evaluation's, so the episodes that chose when
-to stop do not score the result.
+The teacher trains in one session, validated as it goes
+(:mod:`racing.experiment.distill.teacher_validation`): every ``teacher.check_every``
+steps its policy drives ``teacher.check_episodes`` random-start episodes of their own,
+and once ``teacher.check_times`` validations in a row lap at least
+``teacher.check_laps_pct`` percent with at most ``teacher.check_crashes`` crashes the
+teacher stops (else at its budget): a teacher that laps at 90,000 steps is not trained
+to 240,000. The validations' seeds never meet the final evaluation's, so the episodes
+that chose when to stop do not score the result.
 
 Resume (``race train --resume --out RUN``, after Ctrl-C or kill -9): a finished phase
 is kept; an interrupted teacher resumes from its last checkpoint (``race train
@@ -52,6 +52,7 @@ from typing import Any
 from racing.experiment.config.presets import PresetError, dump_toml, load_preset
 from racing.experiment.distill.pairs import check_pair
 from racing.experiment.distill.student_run import distill_run, teacher_checkpoint
+from racing.experiment.distill.teacher_validation import TeacherValidation, validation_seed
 from racing.experiment.runs.env_factory import make_eval_env
 from racing.experiment.runs.eval_episodes import eval_scalars, run_evaluation
 from racing.experiment.runs.learner_factory import restore_learner
@@ -141,13 +142,6 @@ def check_teacher(config: Mapping[str, Any]) -> dict[str, Any]:
                 f"evaluation's (eval.seed {e_first}-{e_last}): move teacher.check_seed"
             )
     return t_config
-
-
-def validation_seed(table: Mapping[str, Any], k: int) -> int:
-    """The first episode seed of the teacher's validation ``k`` (from 0). Each validation
-    plays starts of its own: "passed three times in a row" on one fixed set of 20 starts
-    selects a teacher for those 20, and such a teacher lapped 52 of 60 other starts."""
-    return int(table["check_seed"]) + k * int(table["check_episodes"])
 
 
 @contextmanager
@@ -285,70 +279,32 @@ def _train_teacher(
     progress: bool,
     say: Callable[[str], None],
 ) -> int | None:
-    """Train the teacher into ``t_dir`` in validated segments; the signal that stopped
-    it, or None once it is done (``rec["checkpoint"]``: the teacher to distil)."""
+    """Train the teacher into ``t_dir``, validated as it goes when ``check_every`` is set
+    (:class:`TeacherValidation`); the signal that stopped it, or None once it is done
+    (``rec["checkpoint"]``: the teacher to distil)."""
+    resume = RunPaths(t_dir).checkpoint.is_file()
     budget = int(t_config["train"]["total_steps"])
-    every = int(table["check_every"]) or budget
+    if not table["check_every"]:
+        say(f"training the teacher for {budget:,} steps")
+        summary = train_run(t_config, t_dir, resume=resume, progress=progress, say=say)
+        if summary.signum is None:
+            rec.update(checkpoint=str(teacher_checkpoint(t_dir)[1]), steps=summary.global_step)
+        return summary.signum
     checks: list[dict[str, Any]] = rec.setdefault("checks", [])
-    while True:
-        target = min(budget, every * (len(checks) + 1))
-        seg = {**t_config, "train": {**t_config["train"], "total_steps": target}}
-        resume = RunPaths(t_dir).checkpoint.is_file()
-        say(f"training the teacher to {target:,} of at most {budget:,} steps")
-        summary = train_run(seg, t_dir, resume=resume, progress=progress, say=say)
-        if summary.signum is not None:
-            return summary.signum
-        last = RunPaths(t_dir).checkpoint
-        if not table["check_every"]:
-            rec["checkpoint"] = str(teacher_checkpoint(t_dir)[1])
-            rec["steps"] = summary.global_step
-            return None
-        seed = validation_seed(table, len(checks))
-        scalars = _validate(t_config, last, table, seed)
-        checks.append({"step": summary.global_step, "seed": seed, **scalars})
-        state.save()
-        need = int(table["check_times"])
-        passed = [validation_passed(c, table) for c in checks]
-        say(
-            f"validation at {summary.global_step:,} steps: laps "
-            f"{scalars['laps_completed_pct']:.0f}% of {table['check_episodes']} random starts, "
-            f"crashes {scalars['crashes']:.0f} ({sum(passed[-need:])}/{need} in a row)"
-        )
-        if len(passed) >= need and all(passed[-need:]):
-            # The validated policy is the last checkpoint: keep it under its own name.
-            chosen = last.with_name("validated.pt")
-            shutil.copyfile(last, chosen)
-            rec.update(checkpoint=str(chosen), steps=summary.global_step, stopped_early=True)
-            return None
-        if target >= budget:
-            rec.update(checkpoint=str(teacher_checkpoint(t_dir)[1]), steps=summary.global_step,
-                       stopped_early=False)  # fmt: skip
-            return None
-
-
-def validation_passed(scalars: Mapping[str, Any], table: Mapping[str, Any]) -> bool:
-    """Whether one teacher validation passes: laps on at least ``check_laps_pct`` percent
-    of its random starts and at most ``check_crashes`` crashes. The crash bound is its
-    own rule because a student copies a teacher's near misses and hits what its teacher
-    grazed: a teacher that laps 19 of 20 starts and crashes on the 20th is not ready."""
-    laps_ok = float(scalars["laps_completed_pct"]) >= float(table["check_laps_pct"])
-    return laps_ok and float(scalars["crashes"]) <= int(table["check_crashes"])
-
-
-def _validate(
-    t_config: Mapping[str, Any], ckpt: Path, table: Mapping[str, Any], seed: int
-) -> dict[str, float]:
-    """The teacher checkpoint's evaluation on ``teacher.check_episodes`` random starts
-    from episode seed ``seed``."""
-    cfg = {**t_config, "eval": {**t_config["eval"], "random_start": True}}
-    env = make_eval_env(cfg)
-    try:
-        learner = restore_learner(cfg, ckpt, env)
-        result = run_evaluation(learner, env, int(table["check_episodes"]), seed,
-                                str(cfg["env"]["observation"]))  # fmt: skip
-    finally:
-        env.close()
-    return eval_scalars(result)
+    validated = RunPaths(t_dir).checkpoint.with_name("validated.pt")
+    validation = TeacherValidation(t_config, table, checks, state.save, validated, say)
+    say(f"training the teacher, validated every {int(table['check_every']):,} of at most "
+        f"{budget:,} steps")  # fmt: skip
+    summary = train_run(t_config, t_dir, resume=resume, progress=progress, say=say,
+                        callbacks=[validation])  # fmt: skip
+    if summary.signum is not None:
+        return summary.signum
+    if validation.passed_at is not None:
+        rec.update(checkpoint=str(validated), steps=validation.passed_at, stopped_early=True)
+    else:
+        rec.update(checkpoint=str(teacher_checkpoint(t_dir)[1]), steps=summary.global_step,
+                   stopped_early=False)  # fmt: skip
+    return None
 
 
 def final_evaluation(config: Mapping[str, Any], run: RunPaths, say: Callable[[str], None]) -> Any:

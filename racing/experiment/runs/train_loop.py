@@ -22,7 +22,7 @@ import json
 import math
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -97,9 +97,12 @@ def train_run(
     say: Callable[[str], None] = print,
     ray: RaySettings | None = None,
     setup: SetupProgress | None = None,
+    callbacks: Sequence[Callback] = (),
 ) -> TrainSummary:
     """Train the learner of ``config`` into ``run_dir`` (see the module docstring);
-    ``ray``: with its env steps on a Ray cluster (:mod:`racing.experiment.runs.ray_launch`).
+    ``ray``: with its env steps on a Ray cluster (:mod:`racing.experiment.runs.ray_launch`);
+    ``callbacks``: more of them, after the run's own (its checkpoint is saved first), one
+    of which may stop the run early (a stopped run is finished at the step it reached).
 
     Everything that can be checked is checked before the directory changes: the
     ``--out`` path, the run there, the warm-start checkpoint, the envs (track,
@@ -134,7 +137,7 @@ def train_run(
         # progress is undone), during training the run stops within a step and saves.
         with stopper:
             return _session(config, run, resume, warm, entry, config_text, episodes, stopper,
-                            progress, say, ray, setup)  # fmt: skip
+                            progress, say, ray, setup, callbacks)  # fmt: skip
 
 
 class _CommitAfterFirstStep(Callback):
@@ -180,6 +183,7 @@ def _session(
     say: Callable[[str], None],
     ray: RaySettings | None,
     setup: SetupProgress,
+    extra: Sequence[Callback],
 ) -> TrainSummary:
     """The part of :func:`train_run` under the stop-signal handlers."""
     setup.step("building the training envs")
@@ -255,13 +259,14 @@ def _session(
                     on_best=lambda b: write_best(run, b),
                     last_step=log.last_step("eval/"),
                 )
-                callbacks: list[Callback] = [
+                run_callbacks: list[Callback] = [
                     stopper,
                     _FiniteLosses(reward_label(config)),
                     _CommitAfterFirstStep(begun),
                     RunLogger(int(config["train"]["log_every"]), log, episodes, tb, progress),
                     ev,
                     CheckpointCallback(run.checkpoint, int(config["train"]["checkpoint_every"])),
+                    *extra,
                 ]
                 setup.close()  # the training bar takes over
                 t0 = time.perf_counter()
@@ -269,7 +274,7 @@ def _session(
                     learner,
                     env,
                     int(config["train"]["total_steps"]),
-                    callbacks,
+                    run_callbacks,
                     interrupts=(StopRequested,),
                     should_stop=lambda: stopper.signum is not None,
                     setup_guard=stopper.interruptible,
@@ -284,9 +289,7 @@ def _session(
             begun.commit()
         seconds = time.perf_counter() - t0
         total = int(config["train"]["total_steps"])
-        stopped = stopper.signum is not None and (
-            result.global_step < total or result.mid_update
-        )
+        stopped = stopper.signum is not None and (result.global_step < total or result.mid_update)
         status = "interrupted" if stopped else "finished"
         # Stopped mid-update, the learner was not saved: the checkpoint on disk is the
         # last complete one, and its step is where a resume continues.
