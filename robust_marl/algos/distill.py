@@ -184,11 +184,14 @@ class FrameDataset:
             self.size += 1
 
     def observations(self, rows: NDArray[np.int64]) -> NDArray[np.uint8]:
-        """The stacked observations of ``rows``, ``(B, H, W, c * k)``."""
+        """The stacked observations of ``rows``, ``(B, H, W, c * k)``.
+
+        For grayscale frames (``c = 1``) a view whose memory is frame-major, as the
+        gathered frames lie: the encoder turns it channels-first at no cost, where a
+        channels-last copy cost a fifth of a fitting step, and a channels-first
+        convolution is quicker on a CPU too. Colour frames are copied."""
         frames = self._frames[self._index[rows]]  # (B, k, H, W, c)
-        return np.ascontiguousarray(frames.transpose(0, 2, 3, 1, 4)).reshape(
-            len(rows), self.h, self.w, self.k * self.c
-        )
+        return frames.transpose(0, 2, 3, 1, 4).reshape(len(rows), self.h, self.w, self.k * self.c)
 
     def targets(self, rows: NDArray[np.int64]) -> NDArray[np.float32]:
         """The teacher's action labels of ``rows``, ``(B, action_dim)``."""
