@@ -16,7 +16,10 @@ frames, 4 envs), timed in one process, one thread, the set-ups alternated over
 * ``dagger_fit_threads``: the same, the fitting on two torch threads
   (``distill.fit_threads = 2``);
 * ``dagger_env_processes``: the same, the sub-envs also stepping in processes of
-  their own (``train.env_processes = true``): both cores all the time.
+  their own (``train.env_processes = true``): both cores all the time;
+* ``ppo_state_teacher``: the stage1_camera pipeline's teacher (state PPO, its preset
+  stage1_camera_teacher), and ``ppo_state_teacher_env_processes`` the same with its
+  sub-envs in processes of their own.
 
 Each row: env samples per second of wall clock and per CPU-second of this
 process (the machine is shared: CPU time is the steadier figure), median over
@@ -30,6 +33,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import statistics
 import time
 from typing import Any
@@ -51,7 +55,18 @@ from robust_marl.common.training import train
 def config_for(kind: str) -> dict[str, Any]:
     if kind == "ppo_camera_critic":
         return load_preset("stage1_camera_ppo", ['learner.critic_obs=""', "env.object_features=0"])
+    if kind.startswith("ppo_state_teacher"):
+        processes = kind.endswith("env_processes")
+        return load_preset(
+            "stage1_camera_teacher", [f"train.env_processes={str(processes).lower()}"]
+        )
     return load_preset("stage1_camera_ppo")
+
+
+def children_cpu() -> float:
+    """CPU seconds of this process's ended children (env subprocesses, once closed)."""
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return kids.ru_utime + kids.ru_stime
 
 
 def time_ppo(kind: str, steps: int) -> tuple[float, float, int]:
@@ -62,9 +77,12 @@ def time_ppo(kind: str, steps: int) -> tuple[float, float, int]:
         learner.setup(env)  # resets (and the camera's first frames) outside the timing
         w0, c0 = time.perf_counter(), time.process_time()
         result = train(learner, env, steps)  # whole rollouts: may pass ``steps``
-        return time.perf_counter() - w0, time.process_time() - c0, result.global_step
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     finally:
+        kids0 = children_cpu()
         env.close()
+    # Env subprocesses' CPU counts too (their set-up as well: a small overestimate).
+    return wall, cpu + children_cpu() - kids0, result.global_step
 
 
 def time_dagger(steps: int, fit_threads: int, processes: bool) -> tuple[float, float, int]:
@@ -86,20 +104,28 @@ def time_dagger(steps: int, fit_threads: int, processes: bool) -> tuple[float, f
 
         w0, c0 = time.perf_counter(), time.process_time()
         data = dagger(venv, "camera", teach, reg, dcfg, frame_stack=2)
-        return time.perf_counter() - w0, time.process_time() - c0, len(data)
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     finally:
+        kids0 = children_cpu()
         venv.close()
+    return wall, cpu + children_cpu() - kids0, len(data)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=2048, help="env steps per timing")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--only", default="", help="comma-separated rows (default: all)")
     args = parser.parse_args()
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
-    kinds = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
-             "dagger_env_processes")  # fmt: skip
+    kinds: tuple[str, ...] = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
+             "dagger_env_processes", "ppo_state_teacher", "ppo_state_teacher_env_processes")  # fmt: skip
+    if args.only:
+        unknown = sorted(set(args.only.split(",")) - set(kinds))
+        if unknown:
+            parser.error(f"--only: unknown rows {unknown}; rows are {', '.join(kinds)}")
+        kinds = tuple(k for k in kinds if k in args.only.split(","))
     walls: dict[str, list[float]] = {k: [] for k in kinds}
     cpus: dict[str, list[float]] = {k: [] for k in kinds}
     loads = [os.getloadavg()[0]]
