@@ -188,6 +188,7 @@ def test_a_teacher_that_cannot_see_what_the_student_needs_is_refused(
         (["distill.batch_size=0"], "distill.batch_size must be >= 1"),
         (["teacher.check_laps_pct=101"], "teacher.check_laps_pct must be"),
         (["teacher.check_crashes=-1"], "teacher.check_crashes must be"),
+        (["teacher.check_wins_pct=120"], "teacher.check_wins_pct must be"),
     ],
 )
 def test_bad_pipeline_tables_are_one_line(sets_: list[str], needle: str) -> None:
@@ -206,6 +207,21 @@ def test_a_validation_passes_on_enough_laps_and_few_enough_crashes() -> None:
     assert not validation_passed({"laps_completed_pct": 90.0, "crashes": 0.0}, table)
     assert validation_passed({"laps_completed_pct": 95.0, "crashes": 1.0},
                              {**table, "check_crashes": 1})  # fmt: skip
+    # Racing bots: lapping behind them is not enough where wins are asked for.
+    behind = {"laps_completed_pct": 100.0, "crashes": 0.0, "win_rate_pct": 80.0}
+    assert validation_passed(behind, table)
+    assert not validation_passed(behind, {**table, "check_wins_pct": 90.0})
+    assert validation_passed({**behind, "win_rate_pct": 90.0}, {**table, "check_wins_pct": 90.0})
+
+
+def test_a_wins_check_on_a_race_without_bots_is_one_line() -> None:
+    from racing.experiment.distill.pipeline import check_teacher
+
+    with pytest.raises(
+        PresetError, match=r"check_wins_pct = 90\.0 needs a race against bots"
+    ) as info:
+        check_teacher(load_preset("stage1_camera", ["teacher.check_wins_pct=90"]))
+    assert len(str(info.value).splitlines()) == 1
 
 
 def test_validation_episodes_that_reach_the_final_evaluations_are_one_line() -> None:

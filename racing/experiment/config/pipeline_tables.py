@@ -13,6 +13,7 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
     check_episodes = 10               # random-start episodes per validation
     check_laps_pct = 95.0             # a validation passes at >= this share of laps
     check_crashes = 0                 # and at most this many crashes
+    check_wins_pct = 0.0              # and, racing bots, wins at least this share (0: any)
     check_times = 2                   # stop after this many passes in a row
     check_seed = 20_000               # validation k plays seeds from 20_000 + k * check_episodes
 
@@ -43,6 +44,7 @@ TEACHER_DEFAULTS: dict[str, Any] = {
     "check_episodes": 10,
     "check_laps_pct": 95.0,
     "check_crashes": 0,
+    "check_wins_pct": 0.0,
     "check_times": 2,
     "check_seed": 20_000,
 }
@@ -68,6 +70,7 @@ TEACHER_SCHEMA = Table(
         "check_episodes": _POS,
         "check_laps_pct": Bounded(Scalar(float), 0.0, 100.0),
         "check_crashes": Bounded(Scalar(int), 0),
+        "check_wins_pct": Bounded(Scalar(float), 0.0, 100.0),
         "check_times": _POS,
         "check_seed": Bounded(Scalar(int), 0),
     }

@@ -18,8 +18,8 @@ The teacher trains in one session, validated as it goes
 (:mod:`racing.experiment.distill.teacher_validation`): every ``teacher.check_every``
 steps its policy drives ``teacher.check_episodes`` random-start episodes of their own,
 and once ``teacher.check_times`` validations in a row lap at least
-``teacher.check_laps_pct`` percent with at most ``teacher.check_crashes`` crashes the
-teacher stops (else at its budget): a teacher that laps at 90,000 steps is not trained
+``teacher.check_laps_pct`` percent with at most ``teacher.check_crashes`` crashes (and,
+racing bots, win at least ``teacher.check_wins_pct`` percent) the teacher stops (else at its budget): a teacher that laps at 90,000 steps is not trained
 to 240,000. The validations' seeds never meet the final evaluation's, so the episodes
 that chose when to stop do not score the result.
 
@@ -130,6 +130,11 @@ def check_teacher(config: Mapping[str, Any]) -> dict[str, Any]:
         check_pair(t_config, config)
     except PresetError as exc:
         raise PresetError(f"{config['name']}: {where} cannot teach this student: {exc}") from exc
+    if float(t["check_wins_pct"]) > 0 and not t_config["env"].get("bots"):
+        raise PresetError(
+            f"{config['name']}: teacher.check_wins_pct = {t['check_wins_pct']} needs a race "
+            f"against bots (env.bots), and {where}'s has none: set it to 0"
+        )
     if t["preset"] and t["check_every"]:
         checks = -(-int(t_config["train"]["total_steps"]) // int(t["check_every"]))
         first, last = validation_seed(t, 0), validation_seed(t, checks) - 1

@@ -34,11 +34,15 @@ def validation_seed(table: Mapping[str, Any], k: int) -> int:
 
 def validation_passed(scalars: Mapping[str, Any], table: Mapping[str, Any]) -> bool:
     """Whether one teacher validation passes: laps on at least ``check_laps_pct`` percent
-    of its random starts and at most ``check_crashes`` crashes. The crash bound is its
-    own rule because a student copies a teacher's near misses and hits what its teacher
-    grazed: a teacher that laps 19 of 20 starts and crashes on the 20th is not ready."""
+    of its random starts, at most ``check_crashes`` crashes and, in a race against bots,
+    wins in at least ``check_wins_pct`` percent. The crash bound is its own rule because
+    a student copies a teacher's near misses and hits what its teacher grazed: a teacher
+    that laps 19 of 20 starts and crashes on the 20th is not ready. The wins bound is
+    because a student wins less often than its teacher, never more: a teacher that laps
+    behind the bots teaches a student to lap behind them."""
     laps_ok = float(scalars["laps_completed_pct"]) >= float(table["check_laps_pct"])
-    return laps_ok and float(scalars["crashes"]) <= int(table["check_crashes"])
+    wins_ok = float(scalars.get("win_rate_pct") or 0.0) >= float(table.get("check_wins_pct", 0.0))
+    return laps_ok and wins_ok and float(scalars["crashes"]) <= int(table["check_crashes"])
 
 
 class TeacherValidation(Callback):
