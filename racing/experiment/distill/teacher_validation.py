@@ -124,10 +124,11 @@ class TeacherValidation(Callback):
             self._save(ctx)
         self.checks.append({"step": ctx.step, "seed": seed, **scalars})
         self.save_state()
+        wins = f", wins {scalars['win_rate_pct']:.0f}%" if "win_rate_pct" in scalars else ""
         self.say(
             f"validation at {ctx.step:,} steps: laps {scalars['laps_completed_pct']:.0f}% of "
-            f"{self.table['check_episodes']} random starts, crashes {scalars['crashes']:.0f} "
-            f"({self._streak()}/{self.need} in a row)"
+            f"{self.table['check_episodes']} random starts{wins}, crashes "
+            f"{scalars['crashes']:.0f} ({self._streak()}/{self.need} in a row)"
         )
         if self._passed():
             self._accept(ctx)
