@@ -35,8 +35,8 @@ def time_act(cars: int, shared: bool, calls: int, repeats: int) -> dict[str, flo
         agents,
         dict.fromkeys(agents, CAMERA),
         dict.fromkeys(agents, ACTION),
-        state,
         MAPPOConfig(share_actor=shared),
+        state,
     )
     rng = np.random.default_rng(0)
     obs = {a: rng.integers(0, 256, CAMERA.shape, dtype=np.uint8) for a in agents}

@@ -1,9 +1,10 @@
 """The learner base class: one checkpoint layout, written once for every learner.
 
 In the spirit of Stable-Baselines3's ``BaseAlgorithm``: a subclass's
-``__init__`` stores its hyper-parameters and spaces, seeds ``rng`` and
-``torch_gen``, then calls :meth:`Learner._setup_model`, which builds the
-networks, optimisers and buffers (a subclass extends it after ``super()``).
+``__init__`` stores its hyper-parameters and spaces, then calls
+:meth:`Learner._build`, which seeds ``rng`` and ``torch_gen`` and calls
+:meth:`Learner._setup_model`, which builds the networks, optimisers and
+buffers (a subclass extends it after ``super()``).
 What a subclass declares:
 
 * :meth:`Learner.modules`: its networks by name (``"net"``, ``"actor/car_0"``,
@@ -119,6 +120,21 @@ class Learner(ABC):
         raise ConfigError(f"{self.kind} keeps no replay buffer, but the checkpoint holds one")
 
     # ------------------------------------------------------------ written once
+    def _build(self) -> None:
+        """Seed ``rng`` and ``torch_gen`` from the config's ``seed``, build the model
+        (:meth:`_setup_model`, on the CPU, from that generator) and move it to the
+        config's device; the step counters start at 0. Every learner's ``__init__``
+        calls it once its settings are stored, so all of them draw their initial
+        weights in the same way."""
+        seed = self.config.seed
+        self.rng = np.random.default_rng(seed)
+        self.torch_gen = torch.Generator().manual_seed(seed)
+        self._resolve_device()
+        self._setup_model()
+        self._place_on_device()
+        self.global_step = 0
+        self.updates = 0
+
     def _resolve_device(self) -> None:
         """``self.device`` from the config (before anything is built: a "cuda" that is
         not there is refused at once)."""

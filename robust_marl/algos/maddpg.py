@@ -25,7 +25,7 @@ from __future__ import annotations
 import copy
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 import torch
@@ -33,13 +33,12 @@ import torch.nn.functional as F
 from gymnasium import spaces
 from torch import nn
 
-from robust_marl.algos.base import Learner
 from robust_marl.algos.configs import MADDPGConfig as MADDPGConfig
+from robust_marl.algos.multi_agent import MultiAgentLearner
 from robust_marl.common.buffers import ExtraSpecs, MultiAgentBatch, MultiAgentReplayBuffer
 from robust_marl.common.checkpoint import load_checkpoint, load_module_state
 from robust_marl.common.device import to_device
 from robust_marl.common.nets import (
-    ActionScaler,
     Actor,
     CentralCritic,
     ObsTensor,
@@ -63,55 +62,41 @@ def space_signature(space: spaces.Space) -> Any:
     raise ConfigError(f"unsupported space {space!r}")
 
 
-class MADDPG(Learner):
-    """Centralised-critic, decentralised-actor learner for a ``ParallelEnv``.
-
-    Args:
-        agents: agent ids in a fixed order (the joint action's order).
-        obs_spaces: each agent's observation space.
-        action_spaces: each agent's 1-d continuous ``Box``.
-        config: hyper-parameters.
-        state_space: the env's ``state()`` space, needed for ``critic_input="state"``.
-    """
+class MADDPG(MultiAgentLearner):
+    """Centralised-critic, decentralised-actor learner for a ``ParallelEnv``, built as
+    every :class:`~robust_marl.algos.multi_agent.MultiAgentLearner` is; ``state_space``
+    (the env's ``state()`` space) is needed for ``critic_input="state"`` only."""
 
     kind = "MADDPG"
     config_cls = MADDPGConfig
 
-    def __init__(
-        self,
-        agents: Sequence[str],
-        obs_spaces: Mapping[str, spaces.Space],
-        action_spaces: Mapping[str, spaces.Space],
-        config: MADDPGConfig | None = None,
-        state_space: spaces.Space | None = None,
-    ) -> None:
-        self.config = cfg = self._checked_config(config, agents)
-        self.agents = list(agents)
-        unknown = set(cfg.frozen) - set(self.agents)
+    def _checked_state_space(self, state_space: spaces.Space | None) -> spaces.Space | None:
+        """The ``state()`` space with ``critic_input="state"`` (a 1-d ``Box``), else None."""
+        if self.config.critic_input != "state":
+            return None
+        if not (isinstance(state_space, spaces.Box) and len(state_space.shape) == 1):
+            raise ConfigError("critic_input='state' needs a 1-d Box state_space (env.state())")
+        return state_space
+
+    @classmethod
+    def _env_state_space(cls, env: Any, config: MADDPGConfig) -> spaces.Space | None:
+        if config.critic_input != "state":
+            return None
+        state_space = getattr(env, "state_space", None)
+        if state_space is None:
+            raise ConfigError("critic_input='state' needs env.state_space and env.state()")
+        return state_space
+
+    def _build(self) -> None:
+        """Which agents learn (the frozen ones act only), then the model and its
+        parameter cache."""
+        unknown = set(self.config.frozen) - set(self.agents)
         if unknown:
             raise ConfigError(f"frozen agents {sorted(unknown)} are not among {self.agents}")
-        if cfg.critic_input == "state" and not (
-            isinstance(state_space, spaces.Box) and len(state_space.shape) == 1
-        ):
-            raise ConfigError("critic_input='state' needs a 1-d Box state_space (env.state())")
-        self.obs_spaces = {a: obs_spaces[a] for a in self.agents}
-        self.action_spaces = {a: action_spaces[a] for a in self.agents}
-        self.state_space = state_space if cfg.critic_input == "state" else None
-        self.scalers = {a: ActionScaler(action_spaces[a]) for a in self.agents}
         self.action_dims = {a: self.scalers[a].dim for a in self.agents}
-        self.learning = [a for a in self.agents if a not in cfg.frozen]
-        self.rng = np.random.default_rng(cfg.seed)
-        self.torch_gen = torch.Generator().manual_seed(cfg.seed)
-        self.global_step = 0
-        self.updates = 0
-        self._obs: dict[str, Any] | None = None
-        self._env: Any = None
+        self.learning = [a for a in self.agents if a not in self.config.frozen]
         self._state: np.ndarray | None = None
-        self._ep_return = dict.fromkeys(self.agents, 0.0)
-        self._ep_len = 0
-        self._resolve_device()
-        self._setup_model()
-        self._place_on_device()
+        super()._build()
         self._cache_parameters()
 
     def _checked_config(self, config: MADDPGConfig | None, agents: Sequence[str]) -> MADDPGConfig:
@@ -178,22 +163,6 @@ class MADDPG(Learner):
             a: self._params[f"critic/{a}"] + self._params.get(f"critic2/{a}", [])
             for a in self.learning
         }
-
-    @classmethod
-    def from_env(cls, env: Any, config: MADDPGConfig | None = None) -> Self:
-        """Build for a PettingZoo ``ParallelEnv`` (uses ``possible_agents`` and its spaces)."""
-        cfg = config or cls.config_cls()
-        agents = list(env.possible_agents)
-        state_space = getattr(env, "state_space", None) if cfg.critic_input == "state" else None
-        if cfg.critic_input == "state" and state_space is None:
-            raise ConfigError("critic_input='state' needs env.state_space and env.state()")
-        return cls(
-            agents,
-            {a: env.observation_space(a) for a in agents},
-            {a: env.action_space(a) for a in agents},
-            cfg,
-            state_space,
-        )
 
     # ------------------------------------------------------------ hooks
     def extra_specs(self) -> ExtraSpecs:
@@ -488,14 +457,6 @@ class MADDPG(Learner):
     def policy(self, agent: str | None = None) -> nn.Module:
         """The agent's deterministic actor (its output is already in [-1, 1])."""
         return self.actors[self.agent_name(agent)]
-
-    def policy_obs_space(self, agent: str | None = None) -> spaces.Space:
-        """The agent's own observation space."""
-        return self.obs_spaces[self.agent_name(agent)]
-
-    def action_scaler(self, agent: str | None = None) -> ActionScaler:
-        """The agent's action scaler."""
-        return self.scalers[self.agent_name(agent)]
 
     def load_actor(
         self, agent: str, path: str | os.PathLike[str], source_agent: str | None = None

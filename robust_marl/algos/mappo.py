@@ -24,20 +24,20 @@ the pose they were truncated in.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from typing import Any, Self
+from typing import Any
 
 import numpy as np
 import torch
 from gymnasium import spaces
 from torch import nn
 
-from robust_marl.algos.base import Learner
+from robust_marl.algos import ppo_common
 from robust_marl.algos.configs import MAPPOConfig as MAPPOConfig
 from robust_marl.algos.maddpg import space_signature
+from robust_marl.algos.multi_agent import MultiAgentLearner
 from robust_marl.common.device import to_device
 from robust_marl.common.nets import (
     MLP,
-    ActionScaler,
     ObsTensor,
     build_encoder,
     init_module,
@@ -84,37 +84,28 @@ def _index(obs: ObsTensor, idx: torch.Tensor) -> ObsTensor:
     return obs[idx]
 
 
-class MAPPO(Learner):
-    """Decentralised Gaussian actors, one centralised value net on ``state()``.
-
-    Args:
-        agents: agent ids in a fixed order (the value head's order).
-        obs_spaces: each agent's observation space.
-        action_spaces: each agent's 1-d continuous ``Box``.
-        state_space: the env's ``state()`` space (1-d ``Box``).
-        config: hyper-parameters.
-    """
+class MAPPO(MultiAgentLearner):
+    """Decentralised Gaussian actors, one centralised value net on ``state()``; built as
+    every :class:`~robust_marl.algos.multi_agent.MultiAgentLearner` is, with the env's
+    ``state()`` space (a 1-d ``Box``) as ``state_space``."""
 
     kind = "MAPPO"
     config_cls = MAPPOConfig
+    config: MAPPOConfig
+    state_space: spaces.Box
 
-    def __init__(
-        self,
-        agents: Sequence[str],
-        obs_spaces: Mapping[str, spaces.Space],
-        action_spaces: Mapping[str, spaces.Space],
-        state_space: spaces.Space,
-        config: MAPPOConfig | None = None,
-    ) -> None:
-        self.config = cfg = config or MAPPOConfig()
-        self.agents = list(agents)
+    def _checked_config(self, config: MAPPOConfig | None, agents: Sequence[str]) -> MAPPOConfig:
+        config = MAPPOConfig() if config is None else config
+        if not isinstance(config, MAPPOConfig):
+            raise ConfigError(f"MAPPO needs a MAPPOConfig, got {type(config).__name__}")
+        return config
+
+    def _checked_state_space(self, state_space: spaces.Space | None) -> spaces.Box:
+        """The value net's input, checked; with ``share_actor`` every agent's spaces are
+        checked to be the same too (one actor serves them all)."""
         if not (isinstance(state_space, spaces.Box) and len(state_space.shape) == 1):
             raise ConfigError("MAPPO needs a 1-d Box state_space (env.state())")
-        self.obs_spaces = {a: obs_spaces[a] for a in self.agents}
-        self.action_spaces = {a: action_spaces[a] for a in self.agents}
-        self.state_space = state_space
-        self.scalers = {a: ActionScaler(action_spaces[a]) for a in self.agents}
-        if cfg.share_actor:
+        if self.config.share_actor:
             sigs = {
                 repr((space_signature(self.obs_spaces[a]), space_signature(self.action_spaces[a])))
                 for a in self.agents
@@ -124,17 +115,14 @@ class MAPPO(Learner):
                     "share_actor=True needs every agent to have the same observation and "
                     "action spaces; set share_actor=false"
                 )
-        self.rng = np.random.default_rng(cfg.seed)
-        self.torch_gen = torch.Generator().manual_seed(cfg.seed)
-        self._resolve_device()
-        self._setup_model()
-        self._place_on_device()
-        self.global_step = 0
-        self.updates = 0
-        self._obs: dict[str, Any] | None = None
-        self._env: Any = None
-        self._ep_return = dict.fromkeys(self.agents, 0.0)
-        self._ep_len = 0
+        return state_space
+
+    @classmethod
+    def _env_state_space(cls, env: Any, config: MAPPOConfig) -> spaces.Space | None:
+        state_space = getattr(env, "state_space", None)
+        if state_space is None:
+            raise ConfigError("MAPPO needs env.state_space and env.state() (a centralised value)")
+        return state_space
 
     def _setup_model(self) -> None:
         """Actors (one shared, or one per agent), the value net and their optimisers."""
@@ -150,12 +138,8 @@ class MAPPO(Learner):
                     for a in self.agents
                 }
             )
-        init_module(self.actor_nets, self.torch_gen, orthogonal=True)
-        with torch.no_grad():  # small last layers: near-zero mean actions at the start
-            for net in self._actor_list():
-                last = net.head.net[-1]
-                assert isinstance(last, nn.Linear)
-                last.weight.mul_(0.01)
+        heads = [net.head for net in self._actor_list()]
+        ppo_common.init_policy(self.actor_nets, self.torch_gen, heads)
         width = int(np.prod(self.state_space.shape))
         self.critic = MLP(width, cfg.critic_hidden, len(self.agents))
         init_module(self.critic, self.torch_gen, orthogonal=True)
@@ -164,21 +148,6 @@ class MAPPO(Learner):
         )
         self.critic_opt = torch.optim.Adam(
             self.critic.parameters(), lr=cfg.critic_lr, eps=1e-5, foreach=True
-        )
-
-    @classmethod
-    def from_env(cls, env: Any, config: MAPPOConfig | None = None) -> Self:
-        """Build for a PettingZoo ``ParallelEnv`` with ``state()`` and ``state_space``."""
-        state_space = getattr(env, "state_space", None)
-        if state_space is None:
-            raise ConfigError("MAPPO needs env.state_space and env.state() (a centralised value)")
-        agents = list(env.possible_agents)
-        return cls(
-            agents,
-            {a: env.observation_space(a) for a in agents},
-            {a: env.action_space(a) for a in agents},
-            state_space,
-            config,
         )
 
     def _actor_list(self) -> list[GaussianActor]:
@@ -193,14 +162,6 @@ class MAPPO(Learner):
     def policy(self, agent: str | None = None) -> nn.Module:
         """The agent's actor (:meth:`actor_for`): its forward is the mean action."""
         return self.actor_for(self.agent_name(agent))
-
-    def policy_obs_space(self, agent: str | None = None) -> spaces.Space:
-        """The agent's own observation space."""
-        return self.obs_spaces[self.agent_name(agent)]
-
-    def action_scaler(self, agent: str | None = None) -> ActionScaler:
-        """The agent's action scaler."""
-        return self.scalers[self.agent_name(agent)]
 
     # ------------------------------------------------------------ acting
     def _obs_batch(self, agent: str, items: Sequence[Any]) -> ObsTensor:
@@ -373,7 +334,7 @@ class MAPPO(Learner):
         cfg = self.config
         s = self._samples(data)
         n = int(s["t"].shape[0])
-        stats: dict[str, list[float]] = {k: [] for k in ("policy", "value", "entropy", "approx_kl")}
+        stats: dict[str, list[float]] = {k: [] for k in ppo_common.MINIBATCH_STATS}
         if n < cfg.num_minibatches:
             return {}
         mb = n // cfg.num_minibatches
@@ -382,9 +343,7 @@ class MAPPO(Learner):
             for start in range(0, mb * cfg.num_minibatches, mb):
                 stop_point(self)  # a stop signal waits one minibatch at most
                 idx = perm[start : start + mb]
-                adv = s["adv"][idx]
-                if cfg.norm_adv and adv.numel() > 1:
-                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
+                adv = ppo_common.normalized_advantages(s["adv"][idx], cfg.norm_adv)
                 logp = torch.zeros(len(idx), device=self.device)
                 entropy = torch.zeros(len(idx), device=self.device)
                 agent_of = s["agent"][idx]
@@ -408,18 +367,12 @@ class MAPPO(Learner):
                     entropy[rows] = dist.entropy().sum(-1)
                 log_ratio = logp - s["logp"][idx]
                 ratio = log_ratio.exp()
-                pg = torch.max(
-                    -adv * ratio, -adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
-                ).mean()
+                pg = ppo_common.clipped_surrogate(adv, ratio, cfg.clip_coef)
                 v_all = self.critic(s["states"][s["t"][idx]])
                 value = v_all.gather(1, agent_of[:, None]).squeeze(1)
-                ret = s["returns"][idx]
-                if cfg.clip_vloss:
-                    old_v = s["values"][idx]
-                    v_clip = old_v + (value - old_v).clamp(-cfg.clip_coef, cfg.clip_coef)
-                    v_loss = 0.5 * torch.max((value - ret) ** 2, (v_clip - ret) ** 2).mean()
-                else:
-                    v_loss = 0.5 * ((value - ret) ** 2).mean()
+                v_loss = ppo_common.value_loss(
+                    value, s["values"][idx], s["returns"][idx], cfg.clip_coef, cfg.clip_vloss
+                )
                 ent = entropy.mean()
                 loss = pg - cfg.ent_coef * ent + cfg.vf_coef * v_loss
                 self.actor_opt.zero_grad(set_to_none=True)
@@ -430,11 +383,7 @@ class MAPPO(Learner):
                     nn.utils.clip_grad_norm_(self.critic.parameters(), cfg.max_grad_norm)
                 self.actor_opt.step()
                 self.critic_opt.step()
-                with torch.no_grad():
-                    stats["policy"].append(pg.item())
-                    stats["value"].append(v_loss.item())
-                    stats["entropy"].append(ent.item())
-                    stats["approx_kl"].append(((ratio - 1) - log_ratio).mean().item())
+                ppo_common.record_minibatch(stats, pg, v_loss, ent, ratio, log_ratio)
             progress_point(self, "update", epoch + 1, cfg.update_epochs)
         self.updates += 1
         out = {f"losses/{k}": float(np.mean(v)) for k, v in stats.items()}

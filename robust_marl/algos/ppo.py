@@ -39,6 +39,7 @@ from gymnasium import spaces
 from gymnasium.vector import AsyncVectorEnv, AutoresetMode, SyncVectorEnv, VectorEnv
 from torch import nn
 
+from robust_marl.algos import ppo_common
 from robust_marl.algos.base import Learner
 from robust_marl.algos.configs import PPOConfig as PPOConfig
 from robust_marl.algos.maddpg import space_signature
@@ -49,7 +50,6 @@ from robust_marl.common.nets import (
     ActionScaler,
     ObsTensor,
     build_encoder,
-    init_module,
     obs_to_tensor,
 )
 from robust_marl.common.training import (
@@ -252,13 +252,7 @@ class PPO(Learner):
         self.batch_size = cfg.num_steps * num_envs
         if self.batch_size < cfg.num_minibatches:
             raise ConfigError("num_steps * num_envs must be >= num_minibatches")
-        self.rng = np.random.default_rng(cfg.seed)
-        self.torch_gen = torch.Generator().manual_seed(cfg.seed)
-        self._resolve_device()
-        self._setup_model()
-        self._place_on_device()
-        self.global_step = 0
-        self.updates = 0
+        self._build()
         self._obs: ObsTensor | None = None
         self._env: Any = None
         self._ep_return = np.zeros(num_envs)
@@ -270,11 +264,7 @@ class PPO(Learner):
         cfg = self.config
         width = self.n_choices if self.discrete else self.scaler.dim
         self.net = ActorCritic(self.obs_space, width, cfg, discrete=self.discrete)
-        init_module(self.net, self.torch_gen, orthogonal=True)
-        with torch.no_grad():  # small last layers: near-zero mean action, calm values
-            last = self.net.pi_head.net[-1]
-            assert isinstance(last, nn.Linear)
-            last.weight.mul_(0.01)
+        ppo_common.init_policy(self.net, self.torch_gen, [self.net.pi_head])
         self.opt = torch.optim.Adam(self.net.parameters(), lr=cfg.lr, eps=1e-5, foreach=True)
 
     def modules(self) -> dict[str, nn.Module]:
@@ -511,9 +501,7 @@ class PPO(Learner):
             g["lr"] = self._lr_now()
         n = self.batch_size
         mb = n // cfg.num_minibatches
-        stats: dict[str, list[float]] = {
-            k: [] for k in ("policy", "value", "entropy", "approx_kl", "clipfrac")
-        }
+        stats: dict[str, list[float]] = {k: [] for k in (*ppo_common.MINIBATCH_STATS, "clipfrac")}
         for epoch in range(cfg.update_epochs):
             perm = torch.as_tensor(self.rng.permutation(n)).to(self.device)
             for start in range(0, mb * cfg.num_minibatches, mb):
@@ -523,20 +511,12 @@ class PPO(Learner):
                 logp = self.net.log_prob(dist, data["actions"][idx])
                 log_ratio = logp - data["logp"][idx]
                 ratio = log_ratio.exp()
-                adv = data["adv"][idx]
-                if cfg.norm_adv and adv.numel() > 1:
-                    adv = (adv - adv.mean()) / (adv.std() + 1e-8)
-                pg = torch.max(
-                    -adv * ratio, -adv * ratio.clamp(1 - cfg.clip_coef, 1 + cfg.clip_coef)
-                ).mean()
-                ret = data["returns"][idx]
-                v_err = self._value_error(value, ret)
-                if cfg.clip_vloss:
-                    old_v = data["values"][idx]
-                    v_clip = old_v + (value - old_v).clamp(-cfg.clip_coef, cfg.clip_coef)
-                    v_loss = torch.max(v_err, self._value_error(v_clip, ret)).mean()
-                else:
-                    v_loss = v_err.mean()
+                adv = ppo_common.normalized_advantages(data["adv"][idx], cfg.norm_adv)
+                pg = ppo_common.clipped_surrogate(adv, ratio, cfg.clip_coef)
+                v_loss = ppo_common.value_loss(
+                    value, data["values"][idx], data["returns"][idx], cfg.clip_coef,
+                    cfg.clip_vloss, self._value_error,
+                )  # fmt: skip
                 entropy = self.net.entropy(dist).mean()
                 loss = pg - cfg.ent_coef * entropy + cfg.vf_coef * v_loss
                 self.opt.zero_grad(set_to_none=True)
@@ -544,11 +524,8 @@ class PPO(Learner):
                 if cfg.max_grad_norm > 0:
                     nn.utils.clip_grad_norm_(self.net.parameters(), cfg.max_grad_norm, foreach=True)
                 self.opt.step()
+                ppo_common.record_minibatch(stats, pg, v_loss, entropy, ratio, log_ratio)
                 with torch.no_grad():
-                    stats["policy"].append(pg.item())
-                    stats["value"].append(v_loss.item())
-                    stats["entropy"].append(entropy.item())
-                    stats["approx_kl"].append(((ratio - 1) - log_ratio).mean().item())
                     stats["clipfrac"].append(
                         ((ratio - 1).abs() > cfg.clip_coef).float().mean().item()
                     )
@@ -564,7 +541,7 @@ class PPO(Learner):
         """Per-sample value loss: half the squared error, or the Huber loss (delta 1)."""
         if self.config.value_loss == "huber":
             return nn.functional.smooth_l1_loss(value, target, reduction="none", beta=1.0)
-        return 0.5 * (value - target) ** 2
+        return ppo_common.half_squared_error(value, target)
 
     def advance(self, env: VectorEnv) -> StepReport:
         """One rollout and one PPO update."""
