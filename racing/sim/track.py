@@ -28,7 +28,7 @@ import bisect
 import difflib
 import math
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Literal, NamedTuple
 
@@ -135,6 +135,8 @@ class PointProjection(NamedTuple):
 
 # A nearest-segment candidate: (segment, ax, ay, dx, dy, 1 / length^2).
 _Candidate = tuple[int, float, float, float, float, float]
+#: One horizontal band of the road outline (see ``Track._edge_bands``).
+_Band = tuple[tuple[tuple[float, ...], ...], tuple[_Candidate, ...]]
 
 
 def _real(v: object) -> float | None:
@@ -320,16 +322,48 @@ def _ray_cells(
     return np.concatenate(items), np.concatenate(cx), np.concatenate(cy)
 
 
-def _ray_hits(
-    origin: NDArray[np.float64],
-    nx: NDArray[np.float64],
-    ny: NDArray[np.float64],
-    a: NDArray[np.float64],
-    seg: NDArray[np.float64],
-    rows: NDArray[np.int64],
-    segs: NDArray[np.int64],
-) -> NDArray[np.float64]:
+def _nearest_of(
+    x: float, y: float, segments: Iterable[_Candidate]
+) -> tuple[float, int, float, float, float]:
+    """(d2, segment, t, ex, ey): the segment of ``segments`` (rows ``(index, ax, ay, dx,
+    dy, 1 / length^2)``) nearest to the point (x, y), the first of equals; ``t`` in
+    [0, 1] is the parameter of its nearest point, (ex, ey) the offset from that point
+    to (x, y) and d2 its square length (inf, and index 0, for no segments). Pure
+    Python for the one-point look-ups, with the batch paths' float operations in the
+    same order."""
+    best = math.inf
+    bs, bt, bex, bey = 0, 0.0, 0.0, 0.0
+    for s, ax, ay, dx, dy, inv_len2 in segments:
+        px = x - ax
+        py = y - ay
+        t = (px * dx + py * dy) * inv_len2
+        if t < 0.0:
+            t = 0.0
+        elif t > 1.0:
+            t = 1.0
+        ex = px - t * dx
+        ey = py - t * dy
+        d2 = ex * ex + ey * ey
+        if d2 < best:
+            best, bs, bt, bex, bey = d2, s, t, ex, ey
+    return best, bs, bt, bex, bey
+
+
+class _Rays(NamedTuple):
+    """What every step of :func:`_ray_distance` reads: the rays (each row's origin and
+    unit direction (nx, ny)) and the border polyline they are cast at (each segment's
+    start ``a`` and vector ``seg``)."""
+
+    origin: NDArray[np.float64]
+    nx: NDArray[np.float64]
+    ny: NDArray[np.float64]
+    a: NDArray[np.float64]
+    seg: NDArray[np.float64]
+
+
+def _ray_hits(rays: _Rays, rows: NDArray[np.int64], segs: NDArray[np.int64]) -> NDArray[np.float64]:
     """Distance along the ray of each (row, segment) pair where the ray hits it, else inf."""
+    origin, nx, ny, a, seg = rays
     ox = a[segs, 0] - origin[rows, 0]
     oy = a[segs, 1] - origin[rows, 1]
     sx, sy = seg[segs, 0], seg[segs, 1]
@@ -363,8 +397,8 @@ def _ray_distance(
     (:func:`_ray_hits`), and a hit inside a stretch can only be on a listed
     segment, so the minimum found there is the minimum over all segments.
     """
-    nx, ny = -side * tangent[:, 1], side * tangent[:, 0]
-    a, seg = border[:-1], np.diff(border, axis=0)
+    seg = np.diff(border, axis=0)
+    rays = _Rays(origin, -side * tangent[:, 1], side * tangent[:, 0], border[:-1], seg)
     out = np.linalg.norm(border - origin, axis=1)
     seg_len = np.hypot(seg[:, 0], seg[:, 1])
     scale = max(float(np.abs(border).max()), float(np.abs(origin).max()), 1.0)
@@ -377,7 +411,7 @@ def _ray_distance(
     for stop in (nearest + 0.01 * nearest + 4.0 * half + margin, 2.0 * out + margin):
         if not len(todo):
             break
-        best = _ray_search(origin, nx, ny, a, seg, todo, near[todo], stop[todo], margin)
+        best = _ray_search(rays, todo, near[todo], stop[todo], margin)
         found = best <= stop[todo]
         out[todo[found]] = best[found]
         todo = todo[~found]
@@ -386,7 +420,7 @@ def _ray_distance(
         rows_m = todo[lo : lo + 256]
         rows = np.repeat(rows_m, n_seg)
         segs = np.tile(np.arange(n_seg), len(rows_m))
-        hit = _ray_hits(origin, nx, ny, a, seg, rows, segs).reshape(len(rows_m), n_seg).min(axis=1)
+        hit = _ray_hits(rays, rows, segs).reshape(len(rows_m), n_seg).min(axis=1)
         out[rows_m] = np.where(np.isfinite(hit), hit, out[rows_m])
     return out
 
@@ -416,17 +450,14 @@ def _border_distance_bound(
 
 
 def _ray_search(
-    origin: NDArray[np.float64],
-    nx: NDArray[np.float64],
-    ny: NDArray[np.float64],
-    a: NDArray[np.float64],
-    seg: NDArray[np.float64],
+    rays: _Rays,
     rows: NDArray[np.int64],
     start: NDArray[np.float64],
     stop: NDArray[np.float64],
     margin: float,
 ) -> NDArray[np.float64]:
     """Nearest hit of each ray ``rows[k]`` among the segments near its stretch [start, stop]."""
+    origin, nx, ny, a, seg = rays
     n = np.stack([nx[rows], ny[rows]], axis=1)
     p0 = origin[rows] + start[:, None] * n
     p1 = origin[rows] + stop[:, None] * n
@@ -452,7 +483,7 @@ def _ray_search(
         pair_item = np.repeat(items, counts)
         offset = np.repeat(np.cumsum(counts) - counts, counts)
         segs = sorted_seg[np.repeat(first, counts) + np.arange(total) - offset]
-        hits = _ray_hits(origin, nx, ny, a, seg, rows[pair_item], segs)
+        hits = _ray_hits(rays, rows[pair_item], segs)
         np.minimum.at(best, pair_item, hits)
     return best
 
@@ -772,7 +803,7 @@ class Track:
         self._grid_nx = math.ceil((float(hi[0] - lo[0]) + 2 * margin) / cell)
         self._grid_ny = math.ceil((float(hi[1] - lo[1]) + 2 * margin) / cell)
         self._cells: dict[int, tuple[_Candidate, ...]] = {}
-        self._bands: list[tuple[tuple[float, ...], ...]] | None = None
+        self._bands: list[_Band] | None = None
 
     def _cell_candidates(self, i: int, j: int) -> tuple[_Candidate, ...]:
         """Segments that can be nearest to some point of grid cell (i, j), ascending.
@@ -809,13 +840,15 @@ class Track:
         )
         return tuple(zip(keep.tolist(), *(c.tolist() for c in cols), strict=True))
 
-    def _edge_bands(self) -> list[tuple[tuple[float, ...], ...]]:
+    def _edge_bands(self) -> list[_Band]:
         """Road-outline edges by horizontal band, built on first use.
 
         A band lists every edge whose y-range, widened by the on-border distance
         and the slack, meets the band: the only edges that can straddle a point's
         horizontal line or lie within the on-border distance of it.
-        Rows: (x0, y0, y1, dx, dy, 1 / dy, 1 / length^2).
+        Each band is two tuples of rows over the same edges: for the crossing test
+        (x0, y0, y1, dx, 1 / dy), and as segments for :func:`_nearest_of`
+        (edge, x0, y0, dx, dy, 1 / length^2).
         """
         if self._bands is not None:
             return self._bands
@@ -830,17 +863,19 @@ class Track:
         self._inv_band = 1.0 / height
         first = np.clip(np.floor((ylo - tol - self._band_y0) / height), 0, n_band - 1)
         last = np.clip(np.floor((yhi + tol - self._band_y0) / height), 0, n_band - 1)
-        lists: list[list[tuple[float, ...]]] = [[] for _ in range(n_band)]
+        crossings: list[list[tuple[float, ...]]] = [[] for _ in range(n_band)]
+        edges: list[list[_Candidate]] = [[] for _ in range(n_band)]
         rows = zip(
             self._ex0.tolist(), self._ey0.tolist(), self._ey1.tolist(), self._edx.tolist(),
             self._edy.tolist(), self._inv_edy.tolist(), self._inv_elen2.tolist(), strict=True,
         )  # fmt: skip
-        for row, b0, b1 in zip(
-            rows, first.astype(int).tolist(), last.astype(int).tolist(), strict=True
+        for e, ((x0, y0, y1, dx, dy, inv_dy, inv_len2), b0, b1) in enumerate(
+            zip(rows, first.astype(int).tolist(), last.astype(int).tolist(), strict=True)
         ):
             for b in range(b0, b1 + 1):
-                lists[b].append(row)
-        self._bands = [tuple(rows_b) for rows_b in lists]
+                crossings[b].append((x0, y0, y1, dx, inv_dy))
+                edges[b].append((e, x0, y0, dx, dy, inv_len2))
+        self._bands = [(tuple(c), tuple(g)) for c, g in zip(crossings, edges, strict=True)]
         return self._bands
 
     @classmethod
@@ -1027,21 +1062,7 @@ class Track:
             cands = self._cells.get(key)
             if cands is None:
                 cands = self._cells[key] = self._cell_candidates(i, j)
-            best = math.inf
-            bs, bt, bex, bey = 0, 0.0, 0.0, 0.0
-            for s, ax, ay, dx, dy, inv_len2 in cands:
-                px = x - ax
-                py = y - ay
-                t = (px * dx + py * dy) * inv_len2
-                if t < 0.0:
-                    t = 0.0
-                elif t > 1.0:
-                    t = 1.0
-                ex = px - t * dx
-                ey = py - t * dy
-                d2 = ex * ex + ey * ey
-                if d2 < best:
-                    best, bs, bt, bex, bey = d2, s, t, ex, ey
+            _, bs, bt, bex, bey = _nearest_of(x, y, cands)
             return bs, bt, bex, bey
         pxa = x - self._ax
         pya = y - self._ay
@@ -1151,27 +1172,14 @@ class Track:
             # Above or below every edge (by more than the border tolerance): no edge
             # straddles the point's line or comes within the tolerance, so it is off.
             return False
-        band = bands[int(fb)]
+        crossings, edges = bands[int(fb)]
         inside = False
-        for x0, y0, y1, dx, _, inv_dy, _ in band:
+        for x0, y0, y1, dx, inv_dy in crossings:
             if (y0 > y) != (y1 > y) and x - x0 < (y - y0) * inv_dy * dx:
                 inside = not inside
         if inside:
             return True
-        eps2 = self._edge_eps2
-        for x0, y0, _, dx, dy, _, inv_len2 in band:
-            px = x - x0
-            py = y - y0
-            t = (px * dx + py * dy) * inv_len2
-            if t < 0.0:
-                t = 0.0
-            elif t > 1.0:
-                t = 1.0
-            gx = px - t * dx
-            gy = py - t * dy
-            if gx * gx + gy * gy <= eps2:
-                return True
-        return False
+        return _nearest_of(x, y, edges)[0] <= self._edge_eps2
 
     def _on_track_batch(self, pts: NDArray[np.float64]) -> NDArray[np.bool_]:
         """:meth:`on_track` vectorised over any number of points (shape (..., 2))."""
