@@ -30,19 +30,17 @@ from __future__ import annotations
 
 import copy
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 from racing.envs.multicar_env import MultiCarRaceEnv
 from racing.envs.stages import make_parallel_env
 from racing.experiment.config.learner_registry import LEARNERS
-from racing.experiment.distill.pair_setup import DistillSetup
+from racing.experiment.distill.pair_setup import DistillSetup, PairInputs
 from racing.experiment.runs.env_factory import env_spec, make_eval_env
 from racing.experiment.runs.episode_stats import ParallelEpisodeStats
 from racing.experiment.runs.learner_factory import PolicySpaces, build_learner
-from racing.experiment.runs.run_dir import warm_start_checkpoint
 from racing.sim.quiet import quiet_native_output
-from robust_marl.algos.distill import DAggerConfig, Regressor
+from robust_marl.algos.distill import Regressor
 from robust_marl.algos.distill_parallel import (
     AgentStreams,
     start_from_teacher,
@@ -83,15 +81,9 @@ def derive_student(teacher: Mapping[str, Any], student_env: Mapping[str, Any]) -
     return base
 
 
-def multicar_setup(
-    config: Mapping[str, Any],
-    t_config: Mapping[str, Any],
-    t_ckpt: Path,
-    dcfg: DAggerConfig,
-    episodes: list[dict[str, float]],
-    init_from: str | Path | None,
-) -> DistillSetup:
+def multicar_setup(pair: PairInputs) -> DistillSetup:
     """The :class:`~racing.experiment.distill.pair_setup.DistillSetup` of a multi-car pair."""
+    config, t_config = pair.config, pair.teacher_config
     stage, opts = env_spec(config)
     opts["observation"] = "camera_state"
     # The teacher's state vector: its own opponent features (the camera has none).
@@ -99,22 +91,19 @@ def multicar_setup(
     with quiet_native_output():
         raw = make_parallel_env(stage, **opts)
     assert isinstance(raw, MultiCarRaceEnv)
-    streams = AgentStreams(ParallelEpisodeStats(raw, episodes, until="all"), dcfg.seed)
+    streams = AgentStreams(ParallelEpisodeStats(raw, pair.episodes, until="all"), pair.dagger.seed)
     eval_env = make_eval_env(config, training=True)
     t_entry, s_entry = LEARNERS[t_config["learner"]["name"]], LEARNERS[config["learner"]["name"]]
-    teacher = t_entry.restore(t_ckpt, PolicySpaces(raw, "state"))
+    teacher = t_entry.restore(pair.teacher_checkpoint, PolicySpaces(raw, "state"))
     student = build_learner(s_entry, config, PolicySpaces(raw, "camera"))
     copied = start_from_teacher(student, teacher) or ["own fresh networks (nothing in common)"]
-    if init_from is not None:
-        warm = warm_start_checkpoint(init_from)
-        s_entry.warm_start(student, warm)
-        copied = [f"network from {warm}"]
+    copied = pair.warm_start(s_entry, student, copied)
     policy, params = student_of(student, streams.agents)
     return DistillSetup(
         env=streams,
         eval_env=eval_env,
         teacher=teacher_of(teacher, streams.agents, "state"),
-        regressor=Regressor(policy, params, dcfg, by_stream=True),
+        regressor=Regressor(policy, params, pair.dagger, by_stream=True),
         student=student,
         teacher_step=int(teacher.global_step),
         copied=copied,

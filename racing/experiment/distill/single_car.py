@@ -9,7 +9,6 @@ teacher's read, so it starts from the teacher's value head.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import torch
@@ -18,7 +17,7 @@ from racing.envs.object_features import ObjectFeatures
 from racing.envs.race_env import RaceEnv
 from racing.envs.stages import make_env
 from racing.experiment.config.learner_registry import LEARNERS
-from racing.experiment.distill.pair_setup import DistillSetup
+from racing.experiment.distill.pair_setup import DistillSetup, PairInputs
 from racing.experiment.distill.pairs import object_features_view
 from racing.experiment.runs.env_factory import env_spec, make_eval_env
 from racing.experiment.runs.episode_stats import (
@@ -27,9 +26,8 @@ from racing.experiment.runs.episode_stats import (
     stats_in_subprocess,
 )
 from racing.experiment.runs.learner_factory import build_learner
-from racing.experiment.runs.run_dir import warm_start_checkpoint
 from racing.sim.quiet import quiet_native_output
-from robust_marl.algos.distill import DAggerConfig, Regressor
+from robust_marl.algos.distill import Regressor
 from robust_marl.algos.ppo import PPO, make_vector_env
 
 
@@ -97,28 +95,20 @@ def start_from_teacher(student: PPO, teacher: PPO) -> list[str]:
     return copied
 
 
-def single_car_setup(
-    config: Mapping[str, Any],
-    t_config: Mapping[str, Any],
-    t_ckpt: Path,
-    dcfg: DAggerConfig,
-    episodes: list[dict[str, float]],
-    init_from: str | Path | None,
-) -> DistillSetup:
+def single_car_setup(pair: PairInputs) -> DistillSetup:
     """A PPO camera student of a single-car PPO teacher."""
+    config, t_config = pair.config, pair.teacher_config
     t_k = int(t_config["env"].get("object_features", 0))
     processes = bool(config["train"].get("env_processes"))
-    venv = make_distill_env(config, t_k, episodes, object_features_view(t_config), processes)
+    venv = make_distill_env(config, t_k, pair.episodes, object_features_view(t_config), processes)
     eval_env = make_eval_env(config, training=True)
     state_space = venv.single_observation_space.spaces["state"]
-    teacher = LEARNERS["ppo"].restore(t_ckpt, (state_space, venv.single_action_space))
+    teacher = LEARNERS["ppo"].restore(
+        pair.teacher_checkpoint, (state_space, venv.single_action_space)
+    )
     assert isinstance(teacher, PPO)
     student = build_student(config, venv)
-    copied = start_from_teacher(student, teacher)
-    if init_from is not None:
-        warm = warm_start_checkpoint(init_from)
-        LEARNERS["ppo"].warm_start(student, warm)
-        copied = [f"network from {warm}"]
+    copied = pair.warm_start(LEARNERS["ppo"], student, start_from_teacher(student, teacher))
     net = student.net
     teacher_policy = teacher.policy()
 
@@ -130,6 +120,6 @@ def single_car_setup(
     regressor = Regressor(
         lambda x: net.mean_action(x),
         [*net.pi_encoder.parameters(), *net.pi_head.parameters()],
-        dcfg,
+        pair.dagger,
     )
     return DistillSetup(venv, eval_env, teach, regressor, student, teacher.global_step, copied)

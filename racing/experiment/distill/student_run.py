@@ -32,6 +32,7 @@ import numpy as np
 from racing.experiment.config.pipeline_tables import without_pipeline
 from racing.experiment.config.presets import dump_toml, load_preset
 from racing.experiment.distill.multi_car import derive_student, multicar_setup
+from racing.experiment.distill.pair_setup import PairInputs
 from racing.experiment.distill.pairs import check_pair, is_multi_agent
 from racing.experiment.distill.single_car import single_car_setup
 from racing.experiment.runs.eval_episodes import eval_scalars, eval_score, run_evaluation
@@ -118,7 +119,7 @@ def distill_run(
     run.config.write_text(dump_toml(config))
     episodes: list[dict[str, float]] = []
     make = multicar_setup if is_multi_agent(t_config) else single_car_setup
-    setup = make(config, t_config, t_ckpt, dcfg, episodes, init_from)
+    setup = make(PairInputs(config, t_config, t_ckpt, dcfg, episodes, init_from))
     try:
         student = setup.student
         say(
