@@ -53,13 +53,13 @@ from racing.sim.quiet import quiet_native_output
 class CameraView:
     """A learner acting on the part of each car's observation it was trained on."""
 
-    def __init__(self, learner: Any, kind: str) -> None:
+    def __init__(self, learner: Any, observation: str) -> None:
         self.learner = learner
-        self.kind = kind
+        self.observation = observation
 
     def act(self, obs: dict[str, Any], explore: bool = False) -> dict[str, np.ndarray]:
         return dict(
-            self.learner.act({a: _policy_obs(o, self.kind) for a, o in obs.items()}, explore)
+            self.learner.act({a: _policy_obs(o, self.observation) for a, o in obs.items()}, explore)
         )
 
 

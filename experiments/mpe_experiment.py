@@ -105,7 +105,7 @@ def uncertain_agents(scenario: str, agents: list[str]) -> list[str]:
 
 
 def hull_spec(scenario: str) -> dict[str, Any]:
-    return {"kind": "hull", "vertices": ARENAS[scenario], "include_nominal": True}
+    return {"shape": "hull", "vertices": ARENAS[scenario], "include_nominal": True}
 
 
 def weight_sets(scenario: str, agents: list[str]) -> dict[str, WeightSet]:
@@ -127,7 +127,7 @@ def build(method: str, env: MPETerms, seed: int, s: Settings) -> MADDPG:
     common = dict(s.learner, seed=seed, batch_size=s.batch_size, train_every=s.train_every)
     if method != "robust":
         return MADDPG.from_env(env, MADDPGConfig(**common))
-    fixed = {a: {"kind": "nominal"} for a in env.possible_agents if a.startswith("adversary")}
+    fixed = {a: {"shape": "nominal"} for a in env.possible_agents if a.startswith("adversary")}
     cfg = RobustMADDPGConfig(
         **common, term_names=SCENARIOS[s.scenario], nominal_weights=MPE_NOMINAL[s.scenario],
         uncertainty=hull_spec(s.scenario), agent_uncertainty=fixed, nature_start=s.nature_start,

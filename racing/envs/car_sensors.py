@@ -14,12 +14,12 @@ from typing import Any
 from gymnasium import spaces
 
 from racing.envs.observations import (
-    CAMERA_KINDS,
-    LIDAR_KINDS,
+    CAMERA_OBSERVATIONS,
+    LIDAR_OBSERVATIONS,
     CameraPerturber,
     FrameStacker,
     LidarSensor,
-    ObservationKind,
+    ObservationName,
     observation_space_for,
 )
 from racing.envs.opponent_features import PER_CAR, state_observation
@@ -44,10 +44,14 @@ class CarSensors:
     """The sensors behind every car's observation in one race: frame stacks, lidar, perturber."""
 
     def __init__(self, core: RaceCore, opts: RaceSpec) -> None:
-        self.kind: ObservationKind = opts.observation
+        self.observation: ObservationName = opts.observation
         self._opts = opts
         self._stack = FrameStacker(opts.frame_stack)
-        self._lidar = LidarSensor(core, opts.lidar_config()) if self.kind in LIDAR_KINDS else None
+        self._lidar = (
+            LidarSensor(core, opts.lidar_config())
+            if self.observation in LIDAR_OBSERVATIONS
+            else None
+        )
         self._perturb = CameraPerturber(opts.randomization_config(), opts.camera_config().fov_h)
 
     def race_changed(self, core: RaceCore) -> None:
@@ -61,10 +65,10 @@ class CarSensors:
         The lidar restarts once per race, with car 0's first observation.
         """
         out: dict[str, Any] = {}
-        if self.kind in CAMERA_KINDS:
+        if self.observation in CAMERA_OBSERVATIONS:
             frame = self._perturb(i, core.camera_image(i), fresh, rng)
             out["camera"] = self._stack.reset(i, frame) if fresh else self._stack.push(i, frame)
-        if self.kind in ("state", "camera_state"):
+        if self.observation in ("state", "camera_state"):
             out["state"] = state_observation(
                 core, i, self._opts.opponent_features, self._opts.state_view,
                 self._opts.camera_config(),
@@ -73,9 +77,9 @@ class CarSensors:
             if fresh and i == 0:
                 self._lidar.reset(core)
             out["lidar"] = self._lidar.observe(core, i, rng)
-        if self.kind in ("camera_state", "camera_lidar"):
+        if self.observation in ("camera_state", "camera_lidar"):
             return out
-        return out[self.kind]
+        return out[self.observation]
 
 
 def car_info(core: RaceCore, i: int, overtakes: int) -> dict[str, Any]:

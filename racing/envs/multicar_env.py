@@ -16,7 +16,7 @@ from racing.envs.actions import reset_poses
 from racing.envs.car_sensors import CarSensors, car_info, spec_observation_space
 from racing.envs.copies import RebuiltOnCopy
 from racing.envs.observations import (
-    ObservationKind,
+    ObservationName,
 )
 from racing.envs.spec import MultiCarSpec, build_race
 from racing.errors import RacingError
@@ -103,7 +103,7 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
         self.num_learners = num_cars
         self.possible_agents = [f"car_{i}" for i in range(num_cars)]
         self.agents: list[str] = []
-        self.observation_kind: ObservationKind = opts.observation
+        self.observation_name: ObservationName = opts.observation
         self._obs_space = spec_observation_space(opts)
         reward = opts.reward
         if isinstance(reward, list):
@@ -140,7 +140,7 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
 
     # PettingZoo requires the same space object on every call: these return stored objects.
     def observation_space(self, agent: str) -> spaces.Space[Any]:
-        """Every agent's observation space (all cars see the same kind); unknown agents raise."""
+        """Every agent's observation space (all cars see the same observation); unknown agents raise."""
         self._check_agent(agent)
         return self._obs_space
 

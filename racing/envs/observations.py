@@ -9,9 +9,9 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
-from racing.envs.observation_kinds import CAMERA_KINDS as CAMERA_KINDS
-from racing.envs.observation_kinds import LIDAR_KINDS as LIDAR_KINDS
-from racing.envs.observation_kinds import ObservationKind as ObservationKind
+from racing.envs.observation_names import CAMERA_OBSERVATIONS as CAMERA_OBSERVATIONS
+from racing.envs.observation_names import LIDAR_OBSERVATIONS as LIDAR_OBSERVATIONS
+from racing.envs.observation_names import ObservationName as ObservationName
 from racing.errors import RacingError
 from racing.race.core import RaceCore
 from racing.sensing.camera_config import CameraConfig
@@ -65,13 +65,13 @@ class FrameStacker:
 
 
 def observation_space_for(
-    kind: ObservationKind,
+    observation: ObservationName,
     camera: CameraConfig,
     stack: int,
     extra_state: int = 0,
     lidar: LidarConfig | None = None,
 ) -> spaces.Space[Any]:
-    """The gymnasium space of one car's observation of ``kind``.
+    """The gymnasium space of one car's ``observation``.
 
     "camera", "state", "camera_state" (a Dict of camera and state), "lidar" or
     "camera_lidar" (a Dict of camera and lidar); ``extra_state`` more features
@@ -86,18 +86,18 @@ def observation_space_for(
     cfg = lidar or LidarConfig()
     low, high = cfg.low_high
     scan = spaces.Box(low, high, shape=(cfg.size,), dtype=np.float32)
-    if kind == "camera":
+    if observation == "camera":
         return cam
-    if kind == "state":
+    if observation == "state":
         return state
-    if kind == "camera_state":
+    if observation == "camera_state":
         return spaces.Dict({"camera": cam, "state": state})
-    if kind == "lidar":
+    if observation == "lidar":
         return scan
-    if kind == "camera_lidar":
+    if observation == "camera_lidar":
         return spaces.Dict({"camera": cam, "lidar": scan})
     raise RacingError(
-        f"observation must be 'camera', 'state', 'camera_state', 'lidar' or 'camera_lidar', got {kind!r}"
+        f"observation must be 'camera', 'state', 'camera_state', 'lidar' or 'camera_lidar', got {observation!r}"
     )
 
 

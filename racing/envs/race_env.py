@@ -16,7 +16,7 @@ from racing.envs.actions import DEFAULT_DISCRETE_ACTIONS, reset_poses
 from racing.envs.car_sensors import CarSensors, car_info, spec_observation_space
 from racing.envs.copies import RebuiltOnCopy
 from racing.envs.observations import (
-    ObservationKind,
+    ObservationName,
 )
 from racing.envs.spec import RaceSpec, build_race
 from racing.envs.track_pool import POOL_RACES_KEPT
@@ -129,7 +129,7 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
         # The options live in one place, RaceSpec; the env only adapts the race to Gymnasium.
         self.spec_options = spec or RaceSpec.from_options({"track": track, **options})
         opts = self.spec_options
-        self.observation_kind: ObservationKind = opts.observation
+        self.observation_name: ObservationName = opts.observation
         self.observation_space = spec_observation_space(opts)
         self.reward_spec = make_reward_config(opts.reward)
         self._pool = opts.track_pool()

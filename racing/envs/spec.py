@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, Self
 
 from racing.envs.actions import ActionMap
-from racing.envs.observation_kinds import CAMERA_KINDS, ObservationKind, observation_kind
+from racing.envs.observation_names import CAMERA_OBSERVATIONS, ObservationName, observation_name
 from racing.envs.track_pool import TrackPool
 from racing.errors import RacingError, dataclass_options
 from racing.race.view import Driver
@@ -95,7 +95,7 @@ class RaceSpec:
 
     track: str | Path | Track | Sequence[str] = "reinvent2018"
     track_exclude: Sequence[str] = ()
-    observation: ObservationKind = "camera"
+    observation: ObservationName = "camera"
     action_space: str | Sequence[Sequence[float]] = "continuous"
     speed_range: tuple[float, float] = (0.5, 3.0)
     steering_range: tuple[float, float] | None = None
@@ -120,7 +120,7 @@ class RaceSpec:
 
     def __post_init__(self) -> None:
         # A frozen dataclass: the old name "both" becomes "camera_state" in place.
-        object.__setattr__(self, "observation", observation_kind(self.observation))
+        object.__setattr__(self, "observation", observation_name(self.observation))
         if isinstance(self.frame_stack, bool) or not isinstance(self.frame_stack, numbers.Integral):
             raise RacingError(f"frame_stack must be a whole number, got {self.frame_stack!r}")
         if not 1 <= self.frame_stack <= MAX_FRAME_STACK:
@@ -276,7 +276,7 @@ def build_race(
         steering,  # type: ignore[arg-type]
     )
     bots = [make_bot(b, action_map) for b in (spec.bots or [])]
-    needs_camera = spec.observation in CAMERA_KINDS or any(
+    needs_camera = spec.observation in CAMERA_OBSERVATIONS or any(
         getattr(b, "observation", "") == "camera" for b in bots
     )
     config = CoreConfig(

@@ -62,7 +62,8 @@ L = TypeVar("L", bound="Learner")
 class Learner(ABC):
     """Base of PPO, MAPPO, MADDPG and their subclasses (module docstring)."""
 
-    #: The name a checkpoint records (``load`` refuses another learner's file).
+    #: The learner's kind: the name a checkpoint records under ``"kind"`` (``load``
+    #: refuses another learner's file). In this project ``kind`` means this alone.
     kind: ClassVar[str]
     #: The config dataclass; it must have ``from_dict``.
     config_cls: ClassVar[type]
@@ -110,7 +111,7 @@ class Learner(ABC):
     @classmethod
     @abstractmethod
     def from_env(cls: type[L], env: Any, config: Any = None) -> L:
-        """Build for an env (the subclass says which kind)."""
+        """Build for an env (the subclass says which env it takes)."""
 
     def _buffer_state(self, include_buffer: bool) -> dict[str, Any] | None:
         """The replay buffer's state (None: no buffer, or not asked for)."""
@@ -207,8 +208,11 @@ class Learner(ABC):
     def load(self, path: str | os.PathLike[str]) -> None:
         """Restore a checkpoint written by :meth:`save` for the same config and spaces."""
         data = load_checkpoint(path, self.kind)
-        # A checkpoint from before a field existed has that field's default.
-        saved = with_field_defaults(type(self.config), data["config"])
+        # A checkpoint from before a field existed has that field's default; one written
+        # before a key's rename (an uncertainty spec's ``kind``, now ``shape``) is
+        # compared under the current names.
+        saved = type(self.config).current_fields(data["config"])
+        saved = with_field_defaults(type(self.config), saved)
         current = config_to_dict(self.config)
         # Where a file was trained is not part of the model: it loads on any device.
         saved.pop("device", None)

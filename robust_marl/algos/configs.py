@@ -26,6 +26,12 @@ class LearnerConfig:
         """Inverse of :func:`robust_marl.common.checkpoint.config_to_dict`."""
         return config_from_dict(cls, d)
 
+    @classmethod
+    def current_fields(cls, d: Mapping[str, Any]) -> dict[str, Any]:
+        """A config's dict form (a checkpoint's, a preset's learner table) with the older
+        names it may hold replaced by the current ones; here there are none."""
+        return dict(d)
+
     def check_at_least_one(self, *names: str) -> None:
         """Each of ``names`` is a count that must be >= 1."""
         for name in names:

@@ -1,7 +1,7 @@
 """Payoff-uncertainty sets for one player of a normal-form game.
 
 Each set describes the possible payoff arrays of one player (the shape of
-the game). Three kinds:
+the game). Three shapes of set:
 
 * :class:`HullSet`: the convex hull of finitely many payoff arrays.
 * :class:`BoxSet`: per-entry intervals ``lower <= R <= upper``.

@@ -167,7 +167,7 @@ def _refine(
     # Starts from logit tracing put small weight on every action: a loose support threshold,
     # the active-set steps below add any action that the equilibrium needs.
     supp = [[int(a) for a in np.flatnonzero(s > 1e-3)] for s in strat]
-    kinds = [
+    set_shapes = [
         "hull" if isinstance(s, HullSet) else "box" if isinstance(s, BoxSet) else "ball"
         for s in game.sets
     ]
@@ -182,7 +182,7 @@ def _refine(
     active: list[list[int]] = []
     zstart: list[FloatArray] = []
     for i in range(n):
-        if kinds[i] != "hull":
+        if set_shapes[i] != "hull":
             active.append([0])
             zstart.append(np.ones(1))
             continue
@@ -200,7 +200,7 @@ def _refine(
     for _ in range(max_rounds):
         if any(len(s) == 0 for s in supp):
             return None
-        sol = _newton(game, kinds, mats, strat, supp, active, zstart)
+        sol = _newton(game, set_shapes, mats, strat, supp, active, zstart)
         if sol is None:
             return None
         strat, zs, vs = sol
@@ -218,7 +218,7 @@ def _refine(
                 supp[i].remove(min(neg, key=lambda a: own[a]))
                 changed = True
             devs = np.stack([deviation_payoffs(v, tuple(strat), i) for v in mats[i]])
-            if kinds[i] == "hull":
+            if set_shapes[i] == "hull":
                 grad = zs[i] @ devs[active[i]]
                 per_k = devs @ own
                 off = [k for k in range(devs.shape[0]) if k not in active[i]]
@@ -246,7 +246,7 @@ def _refine(
 
 def _newton(
     game: RobustMatrixGame,
-    kinds: list[str],
+    set_shapes: list[str],
     mats: list[FloatArray],
     strat: list[FloatArray],
     supp: list[list[int]],
@@ -261,7 +261,7 @@ def _newton(
         own = support_start(strat[i], supp[i])
         val = float(deviation_payoffs(mats[i][0], tuple(strat), i) @ strat[i])
         x0 += list(own)
-        if kinds[i] == "hull":
+        if set_shapes[i] == "hull":
             x0 += [*zstart[i], val, val]
             layout.append((len(supp[i]), len(active[i]), 2))
         else:
@@ -277,14 +277,14 @@ def _newton(
         out: list[np.ndarray] = []
         for i in range(n):
             s = supp[i]
-            if kinds[i] == "hull":
+            if set_shapes[i] == "hull":
                 devs = np.stack([deviation_payoffs(mats[i][k], prof, i) for k in active[i]])
                 out.append((zs[i] @ devs)[s] - ex[i][0])
                 out.append(devs @ full[i] - ex[i][1])
                 out.append(np.array([full[i].sum() - 1.0, zs[i].sum() - 1.0]))
                 continue
             dev = deviation_payoffs(mats[i][0], prof, i)
-            if kinds[i] == "ball":
+            if set_shapes[i] == "ball":
                 ball = game.sets[i]
                 assert isinstance(ball, BallSet)
                 lam = ball.radius * math.prod(

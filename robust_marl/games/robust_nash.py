@@ -121,7 +121,7 @@ def _pure_robust_equilibria(game: RobustMatrixGame) -> list[RobustEquilibrium]:
 class _View:
     """One player's data with its own action on axis 0 (payoff matrices ``own x other``)."""
 
-    kind: str  # "hull" | "box" | "ball"
+    set_shape: str  # "hull" | "box" | "ball"
     mats: FloatArray  # (K, m_own, m_other); box: lower; ball: centre
     radius: float
 
@@ -151,7 +151,7 @@ def _gap_bound(
     bound = 0.0
     for i, v in enumerate(views):
         own, other = prof[i], prof[1 - i]
-        if v.kind == "hull":
+        if v.set_shape == "hull":
             devs = v.mats @ other  # (K, m_own)
             z = np.zeros(devs.shape[0])
             z[active[i]] = np.clip(zs[i], 0.0, None)
@@ -159,7 +159,7 @@ def _gap_bound(
                 return np.inf
             best = float((z / z.sum() @ devs).max())
             bound = max(bound, best - float((devs @ own).min()))
-        elif v.kind == "box":
+        elif v.set_shape == "box":
             dev = v.mats[0] @ other
             bound = max(bound, float(dev.max() - dev @ own))
         else:
@@ -176,7 +176,7 @@ def _pure_deviation_gap(views: list[_View], prof: Sequence[FloatArray]) -> float
     gap = 0.0
     for i, v in enumerate(views):
         own, other = prof[i], prof[1 - i]
-        if v.kind == "ball":
+        if v.set_shape == "ball":
             c = v.mats[0] @ other
             lam = v.radius * float(np.linalg.norm(other))
             worst = float(c @ own - lam * np.linalg.norm(own))
@@ -203,7 +203,7 @@ def _refine(
     active: list[list[int]] = []
     zinit: list[FloatArray] = []
     for i, v in enumerate(views):
-        if v.kind == "hull":
+        if v.set_shape == "hull":
             vals = np.einsum("kab,a,b->k", v.mats, strat[i], strat[1 - i])
             act = [int(k) for k in np.flatnonzero(vals <= vals.min() + 1e-6 * scale)]
             active.append(act)
@@ -231,7 +231,7 @@ def _refine(
             if neg:
                 supp[i] = [a for a in supp[i] if a != min(neg, key=lambda a: own[a])]
                 changed = True
-            if v.kind == "hull":
+            if v.set_shape == "hull":
                 z = zs[i]
                 mix = np.tensordot(z, v.mats[active[i]], axes=1)
                 dev = mix @ other
@@ -247,7 +247,7 @@ def _refine(
                 if low:
                     active[i].append(min(low, key=lambda k: per_k[k]))
                     changed = True
-            elif v.kind == "box":
+            elif v.set_shape == "box":
                 dev = v.mats[0] @ other
                 val = extras[i]
             else:
@@ -284,13 +284,13 @@ def _newton(
         own = support_start(strat[i], supp[i])
         other = strat[1 - i]
         x0 += list(own)
-        if v.kind == "hull":
+        if v.set_shape == "hull":
             z = zinit[i]
             mix = np.tensordot(z, v.mats[active[i]], axes=1)
             val = float(strat[i] @ mix @ other)
             x0 += [*z, val, val]
             layout.append((len(supp[i]), len(active[i]), 2))
-        elif v.kind == "box":
+        elif v.set_shape == "box":
             x0 += [float(strat[i] @ v.mats[0] @ other)]
             layout.append((len(supp[i]), 0, 1))
         else:
@@ -308,12 +308,12 @@ def _newton(
         for i, v in enumerate(views):
             own, other = full[i], full[1 - i]
             s = supp[i]
-            if v.kind == "hull":
+            if v.set_shape == "hull":
                 mix = np.tensordot(zs[i], v.mats[active[i]], axes=1)
                 out.append((mix @ other)[s] - ex[i][0])
                 out.append(np.einsum("kab,a,b->k", v.mats[active[i]], own, other) - ex[i][1])
                 out.append(np.array([own.sum() - 1.0, zs[i].sum() - 1.0]))
-            elif v.kind == "box":
+            elif v.set_shape == "box":
                 out.append((v.mats[0] @ other)[s] - ex[i][0])
                 out.append(np.array([own.sum() - 1.0]))
             else:
@@ -338,7 +338,7 @@ def _newton(
             p_z, p_ex = p_own + ns, p_own + ns + nz
             p_other = starts[1 - i]
             cols_other = p_other + np.arange(len(sb))
-            if v.kind == "hull":
+            if v.set_shape == "hull":
                 mats = v.mats[active[i]]  # (T, m_own, m_other)
                 mix = np.tensordot(zs[i], mats, axes=1)
                 r1 = row + np.arange(ns)
@@ -354,7 +354,7 @@ def _newton(
                 row += ns + nz + 2
                 continue
             r1 = row + np.arange(ns)
-            if v.kind == "box":
+            if v.set_shape == "box":
                 jac[np.ix_(r1, cols_other)] = v.mats[0][np.ix_(sa, sb)]
                 jac[r1, p_ex] = -1.0
             else:

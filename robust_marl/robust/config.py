@@ -6,6 +6,7 @@ preset never loads torch (the weight sets it validates build their tensors lazil
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -17,6 +18,7 @@ from robust_marl.robust.weight_sets import (
     HullWeightSet,
     WeightSet,
     check_term_names,
+    current_spec,
     make_weight_set,
 )
 
@@ -69,7 +71,7 @@ class RobustMADDPGConfig(MADDPGConfig):
 
     term_names: tuple[str, ...] = ()
     nominal_weights: dict[str, float] = field(default_factory=dict)
-    uncertainty: dict[str, Any] = field(default_factory=lambda: {"kind": "nominal"})
+    uncertainty: dict[str, Any] = field(default_factory=lambda: {"shape": "nominal"})
     agent_uncertainty: dict[str, dict[str, Any]] = field(default_factory=dict)
     nature_lr: float = 3e-4
     nature_hidden: tuple[int, ...] = (64, 64)
@@ -117,10 +119,27 @@ class RobustMADDPGConfig(MADDPGConfig):
             raise ConfigError(
                 f"nature_optimizer must be 'adam' or 'sgd', got {self.nature_optimizer!r}"
             )
+        # Held with the current key names, so that a config saved again writes them.
+        self.uncertainty = current_spec(self.uncertainty)
+        self.agent_uncertainty = {
+            str(a): current_spec(spec) for a, spec in self.agent_uncertainty.items()
+        }
         for spec in (self.uncertainty, *self.agent_uncertainty.values()):
             ws = make_weight_set(spec, self.term_names, self.nominal_weights)  # validates
             if self.nature_start == "nominal":
                 nominal_vertex(ws)  # a hull without the nominal vertex is refused here
+
+    @classmethod
+    def current_fields(cls, d: Mapping[str, Any]) -> dict[str, Any]:
+        """``d`` with its uncertainty specs under their current key names (an older
+        ``kind`` as ``shape``, :func:`~robust_marl.robust.weight_sets.current_spec`)."""
+        out = dict(d)
+        if "uncertainty" in out:
+            out["uncertainty"] = current_spec(out["uncertainty"])
+        per_agent = out.get("agent_uncertainty")
+        if isinstance(per_agent, Mapping):
+            out["agent_uncertainty"] = {a: current_spec(s) for a, s in per_agent.items()}
+        return out
 
     def weight_set(self, agent: str) -> WeightSet:
         """The uncertainty set of ``agent``."""

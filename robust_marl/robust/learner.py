@@ -3,7 +3,7 @@
 The reward of learner ``i`` is uncertain. The env reports, every step, a
 vector of named reward *terms* ``t`` (``info[agent]["reward_terms"]``) and its
 own reward is a weighting ``w_nominal . t``; the uncertainty set is a set of
-weightings ``W_i`` around that nominal one. Three kinds of set:
+weightings ``W_i`` around that nominal one. Three shapes of set:
 
 * :class:`HullWeightSet`: the convex hull of K candidate weightings (for
   example the customised rewards of K arenas);
@@ -102,7 +102,7 @@ class RobustMADDPG(MADDPG):
 
         cfg = RobustMADDPGConfig(critic_input="state", term_names=("progress", "center", "crash"),
                                  nominal_weights={"progress": 1, "center": 0.1, "crash": -5},
-                                 uncertainty={"kind": "hull", "vertices": {...}})
+                                 uncertainty={"shape": "hull", "vertices": {...}})
         learner = RobustMADDPG.from_env(env, cfg)
         train(learner, env, total_steps=...)
     """

@@ -84,7 +84,7 @@ def noise_uncertainty(radius: float) -> dict[str, Any]:
     ``radius`` on the constant term, none on the reward (module docstring)."""
     if not (np.isfinite(radius) and radius >= 0):
         raise ConfigError(f"noise radius must be finite and >= 0, got {radius}")
-    return {"kind": "box", "radii": {"reward": 0.0, "offset": float(radius)}}
+    return {"shape": "box", "radii": {"reward": 0.0, "offset": float(radius)}}
 
 
 def make_noisy_env(scenario: str, lam: float, width: float, seed: int = 0) -> RewardNoise:

@@ -363,37 +363,63 @@ class BallWeightSet(WeightSet):
         return {}
 
 
+#: Older names of an uncertainty spec's keys, still read (presets, run configs and
+#: checkpoints written before the rename): old name -> current name.
+UNCERTAINTY_ALIASES = {"kind": "shape"}
+
+
+def current_spec(spec: Any) -> Any:
+    """``spec`` with the older names of its keys (:data:`UNCERTAINTY_ALIASES`) replaced by
+    the current ones; anything not a table comes back unchanged (for
+    :func:`make_weight_set` to refuse). Both names at once are refused."""
+    if not isinstance(spec, Mapping):
+        return spec
+    out = dict(spec)
+    for old, new in UNCERTAINTY_ALIASES.items():
+        if old in out:
+            if new in out:
+                raise ConfigError(
+                    f"uncertainty spec: {old!r} is the older name of {new!r}; give one of them"
+                )
+            out[new] = out.pop(old)
+    return out
+
+
 def make_weight_set(
     spec: Mapping[str, Any], term_names: Sequence[str], nominal: Mapping[str, float]
 ) -> WeightSet:
     """A set from a plain spec (the form a preset holds). Weight tables map term names to numbers.
+    The set's ``shape`` is one of:
 
-    * ``{"kind": "nominal"}``: the nominal weighting alone (robust = MADDPG);
-    * ``{"kind": "hull", "vertices": {name: {term: w}, ...}}`` (or a list of tables);
+    * ``{"shape": "nominal"}``: the nominal weighting alone (robust = MADDPG);
+    * ``{"shape": "hull", "vertices": {name: {term: w}, ...}}`` (or a list of tables);
       ``"include_nominal": true`` adds the nominal weighting as a vertex;
-    * ``{"kind": "box", "radii": {term: r} | r}`` around the nominal weighting;
-    * ``{"kind": "ball", "radius": r, "scales": {term: s}}`` around it (scales
+    * ``{"shape": "box", "radii": {term: r} | r}`` around the nominal weighting;
+    * ``{"shape": "ball", "radius": r, "scales": {term: s}}`` around it (scales
       default to 1 for every term; a term left out of a given ``scales`` table is pinned).
+
+    The older key ``kind`` is read as ``shape`` (:func:`current_spec`).
     """
     names = check_term_names(term_names)
     nom = weight_vector(nominal, names, "nominal_weights")
-    if not isinstance(spec, Mapping) or "kind" not in spec:
-        raise ConfigError(f"uncertainty spec must be a table with a 'kind', got {spec!r}")
-    kind = spec["kind"]
+    spec = current_spec(spec)
+    if not isinstance(spec, Mapping) or "shape" not in spec:
+        raise ConfigError(f"uncertainty spec must be a table with a 'shape', got {spec!r}")
+    shape = spec["shape"]
     allowed = {
-        "nominal": {"kind"},
-        "hull": {"kind", "vertices", "include_nominal"},
-        "box": {"kind", "radii"},
-        "ball": {"kind", "radius", "scales"},
+        "nominal": {"shape"},
+        "hull": {"shape", "vertices", "include_nominal"},
+        "box": {"shape", "radii"},
+        "ball": {"shape", "radius", "scales"},
     }
-    if kind not in allowed:
-        raise ConfigError(f"unknown uncertainty kind {kind!r}; use one of {sorted(allowed)}")
-    extra = sorted(set(spec) - allowed[kind])
+    if shape not in allowed:
+        raise ConfigError(f"unknown uncertainty shape {shape!r}; use one of {sorted(allowed)}")
+    extra = sorted(set(spec) - allowed[shape])
     if extra:
-        raise ConfigError(f"uncertainty kind {kind!r} takes no key(s) {extra}")
-    if kind == "nominal":
+        raise ConfigError(f"uncertainty shape {shape!r} takes no key(s) {extra}")
+    if shape == "nominal":
         return HullWeightSet(names, nom[None], nom, ("nominal",))
-    if kind == "hull":
+    if shape == "hull":
         raw = spec.get("vertices")
         if isinstance(raw, Mapping):
             tables = [(str(k), v) for k, v in raw.items()]
@@ -407,7 +433,7 @@ def make_weight_set(
             raise ConfigError("hull needs at least one vertex")
         verts = [weight_vector(v, names, f"hull vertex {n!r}") for n, v in tables]
         return HullWeightSet(names, np.stack(verts), nom, [n for n, _ in tables])
-    if kind == "box":
+    if shape == "box":
         radii = spec.get("radii")
         if isinstance(radii, Mapping):
             r = weight_vector(radii, names, "box radii")

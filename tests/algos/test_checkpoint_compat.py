@@ -92,6 +92,11 @@ def test_an_old_checkpoint_loads_and_acts_as_recorded(name: str, tmp_path: Path)
     path = learner.save(tmp_path / name)
     data = load_checkpoint(path)
     assert data["version"] == VERSION and tuple(data["state"]) == STATE_KEYS
+    if isinstance(learner, RobustMADDPG):  # the old file's uncertainty set says "kind"
+        old = torch.load(DATA / name, map_location="cpu", weights_only=True)
+        assert old["config"]["uncertainty"]["kind"] == "hull"
+        assert data["config"]["uncertainty"]["shape"] == "hull"
+        assert "kind" not in data["config"]["uncertainty"]
     assert set(data["state"]["modules"]) == set(learner.modules())
     again = restore(path, name)
     assert actions_of(again, name) == want["actions"]

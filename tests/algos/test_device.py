@@ -39,7 +39,7 @@ def build(kind: str, device: str = "cpu") -> tuple[Learner, object]:
     env = TwoWeightingGame()
     cfg_r = RobustMADDPGConfig(
         critic_input="state", term_names=TERM_NAMES, nominal_weights={"first": 0.9, "second": 0.1},
-        uncertainty={"kind": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}},
+        uncertainty={"shape": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}},
         device=device, **TINY_MADDPG,  # type: ignore[arg-type]
     )  # fmt: skip
     return RobustMADDPG.from_env(env, cfg_r), env

@@ -52,7 +52,7 @@ def test_policy_is_what_the_learner_acts_with() -> None:
 def _robust_cfg(**kw: object) -> RobustMADDPGConfig:
     return RobustMADDPGConfig(
         critic_input="state", term_names=TERM_NAMES, nominal_weights={"first": 0.9, "second": 0.1},
-        uncertainty={"kind": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}},
+        uncertainty={"shape": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}},
         **TINY_MADDPG, **kw,  # type: ignore[arg-type]
     )  # fmt: skip
 

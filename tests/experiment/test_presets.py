@@ -147,8 +147,8 @@ BAD_PRESETS = [
     ("[env]\nnum_cars = 2\n", "env.num_cars is only for stage 'multicar'"),
     ("[env]\nmax_steps = 0\n", "env.max_steps must be >= 1, got 0"),
     (
-        'stage = "multicar"\n[learner]\nname = "robust_maddpg"\nuncertainty = { kind = "cube" }\n',
-        "learner: unknown uncertainty kind 'cube'",
+        'stage = "multicar"\n[learner]\nname = "robust_maddpg"\nuncertainty = { shape = "cube" }\n',
+        "learner: unknown uncertainty shape 'cube'",
     ),
     ("[env\n", "not valid TOML"),
 ]
@@ -231,6 +231,25 @@ def test_the_old_observation_name_both_reads_as_camera_state() -> None:
     assert RaceSpec(observation="both").observation == "camera_state"  # type: ignore[arg-type]
     assert MultiCarSpec(observation="both").observation == "camera_state"  # type: ignore[arg-type]
     assert RaceSpec(observation="camera_state").observation == "camera_state"
+
+
+def test_the_old_uncertainty_key_kind_reads_as_shape(tmp_path: Path) -> None:
+    """A robust preset written before ``learner.uncertainty.shape`` names it ``kind``:
+    it loads to the same config, which a run's config.toml writes as ``shape``; both
+    names at once is one line naming the learner table."""
+    new = load_preset("stage3_multicar_robust")
+    old = load_preset("stage3_multicar_robust")
+    spec = old["learner"]["uncertainty"]
+    old["learner"]["uncertainty"] = {("kind" if k == "shape" else k): v for k, v in spec.items()}
+    preset = tmp_path / "old_robust.toml"
+    preset.write_text(dump_toml(old))
+    assert 'kind = "hull"' in preset.read_text()
+    config = load_preset(preset)
+    assert config["learner"] == new["learner"]
+    assert config["learner"]["uncertainty"]["shape"] == "hull"
+    assert 'kind = "hull"' not in dump_toml(config)
+    with pytest.raises(PresetError, match=r"learner.*'kind' is the older name of 'shape'"):
+        load_preset(preset, ['learner.uncertainty.shape="box"'])
 
 
 def test_the_old_lidar_key_kind_reads_as_output(tmp_path: Path) -> None:

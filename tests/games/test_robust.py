@@ -63,7 +63,7 @@ def _ball_best_response_value(
 
 
 def _random_robust_games(
-    kind: str, count: int, seed: int, most_actions: int = 4, hull_arrays: int | None = 3
+    set_shape: str, count: int, seed: int, most_actions: int = 4, hull_arrays: int | None = 3
 ) -> list[RobustMatrixGame]:
     """Random games of 2 to ``most_actions`` actions a side; each hull holds the nominal
     payoff and ``hull_arrays - 1`` perturbations of it (``None``: 3 to 6 arrays, drawn)."""
@@ -73,10 +73,10 @@ def _random_robust_games(
         m, n = (int(v) for v in rng.integers(2, most_actions + 1, size=2))
         a, b = rng.normal(size=(m, n)), rng.normal(size=(m, n))
         nominal = MatrixGame([a, b])
-        if kind == "box":
+        if set_shape == "box":
             radii = [rng.uniform(0, 0.5, size=(m, n)) for _ in range(2)]
             out.append(RobustMatrixGame.box(nominal, radii))
-        elif kind == "ball":
+        elif set_shape == "ball":
             out.append(RobustMatrixGame.ball(nominal, float(rng.uniform(0.1, 1.0))))
         else:
             k = int(rng.integers(2, 6)) if hull_arrays is None else hull_arrays - 1
@@ -87,20 +87,22 @@ def _random_robust_games(
     return out
 
 
-@pytest.mark.parametrize(("kind", "count"), [("box", 30), ("hull", 10), ("ball", 30)])
-def test_random_robust_games_gap_checked_independently(kind: str, count: int) -> None:
-    for game in _random_robust_games(kind, count, seed={"box": 1, "hull": 2, "ball": 3}[kind]):
+@pytest.mark.parametrize(("set_shape", "count"), [("box", 30), ("hull", 10), ("ball", 30)])
+def test_random_robust_games_gap_checked_independently(set_shape: str, count: int) -> None:
+    for game in _random_robust_games(
+        set_shape, count, seed={"box": 1, "hull": 2, "ball": 3}[set_shape]
+    ):
         res = solve_robust_nash(game)
         assert res.converged
         prof = res.strategies
         vals = robust_values(game, prof)
         np.testing.assert_allclose(vals, res.values, atol=1e-12)
         for i in range(2):
-            if kind == "ball":
+            if set_shape == "ball":
                 indep = _ball_best_response_value(game, i, prof)
             else:
                 indep = _lp_best_response_value(game, i, prof)
-            assert indep - vals[i] <= 1e-7, f"{kind}: player {i} gains {indep - vals[i]}"
+            assert indep - vals[i] <= 1e-7, f"{set_shape}: player {i} gains {indep - vals[i]}"
         assert res.gap <= 1e-7
         # Nature's choice lies in the set and attains the worst case.
         for i, (s, r) in enumerate(zip(game.sets, res.nature, strict=True)):
@@ -201,15 +203,15 @@ def test_robust_bad_input() -> None:
         BallSet(np.zeros((2, 2)), -1.0)
 
 
-@pytest.mark.parametrize("kind", ["hull", "box", "ball"])
-def test_nature_choice_makes_the_profile_a_nash_equilibrium(kind: str) -> None:
+@pytest.mark.parametrize("set_shape", ["hull", "box", "ball"])
+def test_nature_choice_makes_the_profile_a_nash_equilibrium(set_shape: str) -> None:
     """At a robust equilibrium, nature's arrays lie in the sets, attain the worst case, and the
     profile is a Nash equilibrium of the game made of them (the saddle-point characterisation).
 
     Before the tolerance-based active-vertex filter, 5 of these 20 hull games failed (Nash gap
     up to 0.25 in nature's game): a 1e-9 filter dropped vertices the LP had weighted.
     """
-    for game in _random_robust_games(kind, 20, seed=7, most_actions=5, hull_arrays=None):
+    for game in _random_robust_games(set_shape, 20, seed=7, most_actions=5, hull_arrays=None):
         res = solve_robust_nash(game, with_nature=False)
         assert res.converged
         nat = nature_choice(game, res.strategies)

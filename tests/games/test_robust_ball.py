@@ -151,16 +151,16 @@ def _scaled_games() -> list[RobustMatrixGame]:
     """A hull, a box and a ball game with mixed robust equilibria, payoffs of order one."""
     rng = np.random.default_rng(3)
     out = []
-    for kind in ("hull", "box", "ball"):
+    for set_shape in ("hull", "box", "ball"):
         for _ in range(3):
             a, b = rng.normal(size=(3, 4)), rng.normal(size=(3, 4))
             nominal = MatrixGame([a, b])
-            if kind == "hull":
+            if set_shape == "hull":
                 verts = [
                     np.concatenate([p[None], p + 0.5 * rng.normal(size=(2, 3, 4))]) for p in (a, b)
                 ]
                 out.append(RobustMatrixGame.hull(nominal, verts))
-            elif kind == "box":
+            elif set_shape == "box":
                 out.append(
                     RobustMatrixGame.box(
                         nominal, [rng.uniform(0, 0.5, size=(3, 4)) for _ in range(2)]

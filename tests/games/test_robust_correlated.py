@@ -38,13 +38,13 @@ def _obedience_slacks(mu: np.ndarray, payoff: np.ndarray, player: int) -> list[f
     return out
 
 
-def _games(kind: str, count: int, seed: int, n_players: int) -> list[RobustMatrixGame]:
+def _games(set_shape: str, count: int, seed: int, n_players: int) -> list[RobustMatrixGame]:
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
         shape = tuple(int(v) for v in rng.integers(2, 4, size=n_players))
         pay = [rng.normal(size=shape) for _ in range(n_players)]
-        if kind == "hull":
+        if set_shape == "hull":
             sets = [
                 HullSet(np.concatenate([p[None], p + 0.15 * rng.normal(size=(2, *shape))]))
                 for p in pay
@@ -55,11 +55,13 @@ def _games(kind: str, count: int, seed: int, n_players: int) -> list[RobustMatri
     return out
 
 
-@pytest.mark.parametrize(("kind", "n_players"), [("hull", 2), ("hull", 3), ("box", 2), ("box", 3)])
-def test_obedience_holds_at_every_point_of_the_sets(kind: str, n_players: int) -> None:
+@pytest.mark.parametrize(
+    ("set_shape", "n_players"), [("hull", 2), ("hull", 3), ("box", 2), ("box", 3)]
+)
+def test_obedience_holds_at_every_point_of_the_sets(set_shape: str, n_players: int) -> None:
     rng = np.random.default_rng(5)
     feasible = 0
-    for game in _games(kind, 6, seed=10 * n_players + len(kind), n_players=n_players):
+    for game in _games(set_shape, 6, seed=10 * n_players + len(set_shape), n_players=n_players):
         res = solve_robust_correlated(game)
         assert res.gap == pytest.approx(robust_ce_gap(game, res.distribution))
         if not res.feasible:

@@ -48,18 +48,18 @@ def _independent_gain(game: RobustMatrixGame, player: int, prof: tuple[np.ndarra
     return best - worst
 
 
-def _games(kind: str, count: int, seed: int) -> list[RobustMatrixGame]:
+def _games(set_shape: str, count: int, seed: int) -> list[RobustMatrixGame]:
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(count):
         shape = tuple(int(v) for v in rng.integers(2, 4, size=3))
         pay = [rng.normal(size=shape) for _ in range(3)]
-        if kind == "hull":
+        if set_shape == "hull":
             sets = [
                 HullSet(np.concatenate([p[None], p + 0.5 * rng.normal(size=(2, *shape))]))
                 for p in pay
             ]
-        elif kind == "box":
+        elif set_shape == "box":
             sets = [BoxSet.around(p, rng.uniform(0.0, 0.5, size=shape)) for p in pay]
         else:
             sets = [BallSet(p, float(rng.uniform(0.1, 0.8))) for p in pay]
@@ -67,12 +67,12 @@ def _games(kind: str, count: int, seed: int) -> list[RobustMatrixGame]:
     return out
 
 
-@pytest.mark.parametrize("kind", ["hull", "box", "ball"])
-def test_three_player_robust_equilibria_have_independently_small_gaps(kind: str) -> None:
+@pytest.mark.parametrize("set_shape", ["hull", "box", "ball"])
+def test_three_player_robust_equilibria_have_independently_small_gaps(set_shape: str) -> None:
     methods = set()
-    for game in _games(kind, 5, seed={"hull": 21, "box": 22, "ball": 23}[kind]):
+    for game in _games(set_shape, 5, seed={"hull": 21, "box": 22, "ball": 23}[set_shape]):
         res = solve_robust_nash(game)  # three players: the N-player method
-        assert res.converged, f"{kind} {game.shape}: gap {res.gap}"
+        assert res.converged, f"{set_shape} {game.shape}: gap {res.gap}"
         methods.add(res.method.split("+")[0])
         for i in range(3):
             assert _independent_gain(game, i, res.strategies) <= 1e-7

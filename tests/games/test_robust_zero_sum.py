@@ -51,12 +51,14 @@ def _exhaustive_worst_case(game: MarkovGame, policy: np.ndarray) -> np.ndarray:
     return best
 
 
-@pytest.mark.parametrize("kind", ["hull", "box"])
-def test_robust_max_min_operator_is_a_gamma_contraction(kind: str) -> None:
+@pytest.mark.parametrize("set_shape", ["hull", "box"])
+def test_robust_max_min_operator_is_a_gamma_contraction(set_shape: str) -> None:
     rng = np.random.default_rng(1)
     ratios = []
     for seed in range(4):
-        game = _hull_game(seed) if kind == "hull" else with_box_rewards(_zero_sum_game(seed), 0.3)
+        game = (
+            _hull_game(seed) if set_shape == "hull" else with_box_rewards(_zero_sum_game(seed), 0.3)
+        )
         for agent in (0, 1):
             for _ in range(5):
                 v, w = rng.normal(scale=3.0, size=(2, game.n_states))

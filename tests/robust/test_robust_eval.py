@@ -15,7 +15,7 @@ from robust_marl.robust.weight_sets import BoxWeightSet, HullWeightSet, make_wei
 from .games import TERM_NAMES, TwoWeightingGame
 
 NOMINAL = {"first": 0.9, "second": 0.1}
-HULL = {"kind": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}}
+HULL = {"shape": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}}
 
 
 class ConstantPolicy:

@@ -26,7 +26,7 @@ from .games import (
 )
 
 NOMINAL = {"first": 0.9, "second": 0.1}
-HULL = {"kind": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}}
+HULL = {"shape": "hull", "vertices": {"A": {"first": 1.0}, "B": {"second": 1.0}}}
 
 # The game's hyper-parameters: the critic is the fastest learner (3e-3), then the
 # actors (2e-3), then the natures (Adam, 2e-3 but with one input weight and a
@@ -142,7 +142,7 @@ def plain_params() -> dict[str, torch.Tensor]:
 
 @pytest.mark.parametrize(
     "spec",
-    [{"kind": "nominal"}, {"kind": "box", "radii": 0.0}, {"kind": "ball", "radius": 0.0}],
+    [{"shape": "nominal"}, {"shape": "box", "radii": 0.0}, {"shape": "ball", "radius": 0.0}],
 )
 def test_singleton_sets_reduce_to_maddpg_exactly(
     spec: dict, plain_params: dict[str, torch.Tensor]
@@ -209,7 +209,7 @@ def test_save_load_and_resume_are_exact(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="expected 'RobustMADDPG'"):
         b.load(tmp_path / "plain.pt")
     other = RobustMADDPG.from_env(
-        env, dataclasses.replace(cfg, uncertainty={"kind": "box", "radii": 0.1})
+        env, dataclasses.replace(cfg, uncertainty={"shape": "box", "radii": 0.1})
     )
     with pytest.raises(ValueError, match="config mismatch at uncertainty"):
         other.load(path)
@@ -228,7 +228,7 @@ def test_bad_configuration_is_a_clear_error() -> None:
     with pytest.raises(ValueError, match="nature_optimizer"):
         robust_cfg(nature_optimizer="rmsprop")
     with pytest.raises(ValueError, match="unknown agents"):
-        RobustMADDPG.from_env(env, robust_cfg(agent_uncertainty={"nobody": {"kind": "nominal"}}))
+        RobustMADDPG.from_env(env, robust_cfg(agent_uncertainty={"nobody": {"shape": "nominal"}}))
     # Infos without the term table, or lacking a term, are named in the error.
     learner = RobustMADDPG.from_env(env, robust_cfg())
     with pytest.raises(ValueError, match="no 'reward_terms'"):
@@ -241,7 +241,7 @@ def test_bad_configuration_is_a_clear_error() -> None:
 def test_per_agent_sets_and_frozen_agents() -> None:
     env = TwoWeightingGame()
     cfg = robust_cfg(
-        frozen=("agent_1",), agent_uncertainty={"agent_0": {"kind": "box", "radii": 0.2}},
+        frozen=("agent_1",), agent_uncertainty={"agent_0": {"shape": "box", "radii": 0.2}},
         learning_starts=50, nature_optimizer="sgd", nature_lr=0.1,
     )  # fmt: skip
     learner = RobustMADDPG.from_env(env, cfg)
@@ -268,7 +268,7 @@ def test_singleton_set_with_td3_fixes_reduces_to_matd3_exactly() -> None:
         env := TwoWeightingGame(offset_range=0.5),
         RobustMADDPGConfig(
             **td3, term_names=TERM_NAMES, nominal_weights=NOMINAL,
-            uncertainty={"kind": "nominal"}, nature_hidden=(8,),
+            uncertainty={"shape": "nominal"}, nature_hidden=(8,),
         ),
     )  # fmt: skip
     train(rob, env, REDUCTION_STEPS)
@@ -294,7 +294,7 @@ def test_nature_starts_at_the_nominal_vertex_when_asked() -> None:
     a, b = all_params(centre), all_params(nominal)
     assert torch.equal(a["actor/agent_0"], b["actor/agent_0"])
     # A box's nature starts at the nominal point either way.
-    box = {"kind": "box", "radii": 0.2}
+    box = {"shape": "box", "radii": 0.2}
     w = RobustMADDPG.from_env(env, robust_cfg(uncertainty=box, nature_start="nominal"))
     assert w.nature_point("agent_0", s) == pytest.approx([0.9, 0.1], abs=0.01)
     # A hull without the nominal vertex, or an unknown start, is a one-line error.

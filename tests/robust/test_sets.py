@@ -18,6 +18,7 @@ from robust_marl.robust.weight_sets import (
     BoxWeightSet,
     HullWeightSet,
     WeightSet,
+    current_spec,
     make_weight_set,
     weight_vector,
     weighted_sum,
@@ -135,26 +136,26 @@ def test_worst_case_closed_forms() -> None:
 
 def test_points_vertices_and_corners() -> None:
     h = make_weight_set(
-        {"kind": "hull", "vertices": {"fast": {"progress": 2}, "safe": {"crash": -20}},
+        {"shape": "hull", "vertices": {"fast": {"progress": 2}, "safe": {"crash": -20}},
          "include_nominal": True},
         NAMES, NOMINAL,
     )  # fmt: skip
     assert list(h.points()) == ["fast", "safe", "nominal"]
     assert np.array_equal(h.points()["nominal"], [1.0, 0.1, -5.0])
-    b = make_weight_set({"kind": "box", "radii": {"progress": 0.5, "crash": 2}}, NAMES, NOMINAL)
+    b = make_weight_set({"shape": "box", "radii": {"progress": 0.5, "crash": 2}}, NAMES, NOMINAL)
     corners = b.points()
     assert len(corners) == 4 and "progress-,crash-" in corners
     assert np.allclose(corners["progress-,crash-"], [0.5, 0.1, -7.0])
-    assert make_weight_set({"kind": "ball", "radius": 1.0}, NAMES, NOMINAL).points() == {}
+    assert make_weight_set({"shape": "ball", "radius": 1.0}, NAMES, NOMINAL).points() == {}
 
 
 @pytest.mark.parametrize(
     "spec",
     [
-        {"kind": "nominal"},
-        {"kind": "hull", "vertices": [NOMINAL]},
-        {"kind": "box", "radii": 0.0},
-        {"kind": "ball", "radius": 0.0},
+        {"shape": "nominal"},
+        {"shape": "hull", "vertices": [NOMINAL]},
+        {"shape": "box", "radii": 0.0},
+        {"shape": "ball", "radius": 0.0},
     ],
 )
 def test_singleton_sets_map_to_the_nominal_point_exactly(spec: dict) -> None:
@@ -181,20 +182,42 @@ def test_weighted_sum_matches_python_sum_bit_for_bit() -> None:
 @pytest.mark.parametrize(
     ("spec", "match"),
     [
-        ({"kind": "cube"}, "unknown uncertainty kind"),
-        ({"radius": 1.0}, "'kind'"),
-        ({"kind": "hull", "vertices": {"a": {"speed": 1.0}}}, r"unknown reward term.*speed"),
-        ({"kind": "hull"}, "vertices"),
-        ({"kind": "box", "radii": {"crash": -1.0}}, "radii must be finite and >= 0"),
-        ({"kind": "box"}, "radii"),
-        ({"kind": "ball"}, "radius"),
-        ({"kind": "ball", "radius": -1}, "radius must be finite"),
-        ({"kind": "ball", "radius": 1, "radii": 2}, "takes no key"),
+        ({"shape": "cube"}, "unknown uncertainty shape"),
+        ({"radius": 1.0}, "'shape'"),
+        ({"kind": "box", "shape": "box", "radii": 1.0}, "'kind' is the older name of 'shape'"),
+        ({"shape": "hull", "vertices": {"a": {"speed": 1.0}}}, r"unknown reward term.*speed"),
+        ({"shape": "hull"}, "vertices"),
+        ({"shape": "box", "radii": {"crash": -1.0}}, "radii must be finite and >= 0"),
+        ({"shape": "box"}, "radii"),
+        ({"shape": "ball"}, "radius"),
+        ({"shape": "ball", "radius": -1}, "radius must be finite"),
+        ({"shape": "ball", "radius": 1, "radii": 2}, "takes no key"),
     ],
 )
 def test_bad_specs_are_clear_errors(spec: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         make_weight_set(spec, NAMES, NOMINAL)
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        {"shape": "nominal"},
+        {"shape": "hull", "vertices": {"fast": {"progress": 2}}, "include_nominal": True},
+        {"shape": "box", "radii": {"progress": 0.5, "crash": 2}},
+        {"shape": "ball", "radius": 1.0, "scales": {"crash": 2.0}},
+    ],
+)
+def test_the_older_key_kind_still_reads_as_shape(spec: dict) -> None:
+    """Presets, run configs and checkpoints written before ``shape`` name it ``kind``."""
+    old = {("kind" if k == "shape" else k): v for k, v in spec.items()}
+    assert "shape" not in old
+    new_set, old_set = make_weight_set(spec, NAMES, NOMINAL), make_weight_set(old, NAMES, NOMINAL)
+    assert type(old_set) is type(new_set)
+    terms = np.array([[0.3, -1.0, 2.0], [1.0, 0.5, -0.2]])
+    for got, want in zip(old_set.worst_case(terms), new_set.worst_case(terms), strict=True):
+        assert np.array_equal(got, want)
+    assert current_spec(old) == spec
 
 
 def test_bad_term_tables_are_clear_errors() -> None:

@@ -46,7 +46,7 @@ from pathlib import Path
 from typing import Any
 
 from racing.drivers.bots import LaneBotConfig
-from racing.envs.observation_kinds import OBSERVATION_ALIASES, ObservationKind
+from racing.envs.observation_names import OBSERVATION_ALIASES, ObservationName
 from racing.envs.spec import MultiCarSpec, RaceSpec
 from racing.envs.stages import STAGES
 from racing.errors import RacingError
@@ -130,7 +130,7 @@ _REWARD_WEIGHTS = Table({t: Scalar(float) for t in TERM_NAMES})
 #: The preset (TOML) form of the env options whose Python type is richer than TOML's.
 _ENV_VALUE_RULES: dict[str, ValueRule] = {
     "track": AnyOf(Scalar(str), ListOf(Scalar(str))),
-    "observation": Choice(typing.get_args(ObservationKind), OBSERVATION_ALIASES),
+    "observation": Choice(typing.get_args(ObservationName), OBSERVATION_ALIASES),
     "action_space": AnyOf(Choice(["continuous", "discrete"]), ListOf(ListOf(Scalar(float), 2))),
     "speed_range": ListOf(Scalar(float), 2),
     "steering_range": ListOf(Scalar(float), 2),
@@ -375,10 +375,14 @@ def load_preset(
     if not config["name"]:
         config["name"] = path.stem
     entry = LEARNERS[learner]
-    fields = deep_merge(entry.config_fields(), learner_fields(config["learner"]))
     blame = Blame(where, {".".join(parts): f"--set {text}" for text, (parts, _) in sets}, given)
     if seed is not None:
         blame.sets["seed"] = f"--seed {seed}"
+    try:  # older key names (an uncertainty spec's kind) under their current ones
+        given_fields = entry.config_cls.current_fields(learner_fields(config["learner"]))
+    except ValueError as exc:
+        raise PresetError(f"{blame('learner')}: {str(exc).splitlines()[0]}") from exc
+    fields = deep_merge(entry.config_fields(), given_fields)
     if entry.complete is not None:
         try:
             fields = entry.complete(fields, config["env"])

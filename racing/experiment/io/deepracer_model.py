@@ -40,7 +40,7 @@ key this project has no counterpart for are dropped. A missing
 The track is, in order: ``--track``, the folder's own ``training_params.yaml``
 (``WORLD_NAME``) or ``run.env`` (``DR_WORLD_NAME``), reInvent2019_track.
 
-A missing file or key, a value of the wrong kind or out of DeepRacer's range
+A missing file or key, a value of the wrong type or out of DeepRacer's range
 (an action index that is not a whole number, steering beyond +-30 degrees, a
 speed <= 0 or above 10 m/s, an empty sensor list, a stack size above 32,
 ``num_episodes_between_training`` outside 1-100) and a reward file that does not

@@ -12,7 +12,7 @@ turns it into. For a discrete action space (a DeepRacer-style table of
 (N,)), ``command`` that entry's (steering, speed), and a third output,
 ``probabilities``, the policy's softmax over the entries (what DeepRacer's own
 model outputs). The file's metadata (``metadata_props``) says all of this, plus
-the observation kind, each input's shape and meaning, the state feature names,
+the observation (its name), each input's shape and meaning, the state feature names,
 the camera and lidar settings, the track, the learner and its training step,
 so that a reader on the car needs nothing but the file.
 """

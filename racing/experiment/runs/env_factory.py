@@ -148,5 +148,5 @@ def with_object_features(config: Mapping[str, Any], env: RaceEnv) -> Any:
     k = int(config["env"].get("object_features", 0))
     view = str(config["env"].get("object_features_view", "track"))
     # A camera-only env (a privileged-critic run acting) has no state to extend.
-    sees_state = env.observation_kind in ("state", "camera_state")
+    sees_state = env.observation_name in ("state", "camera_state")
     return ObjectFeatures(env, k, view=view) if k > 0 and sees_state else env

@@ -201,10 +201,10 @@ def _outcome(
     )
 
 
-def _policy_obs(obs: Any, kind: str) -> Any:
+def _policy_obs(obs: Any, observation: str) -> Any:
     """The part of a (possibly "camera_state" / "camera_lidar") observation the policy was trained on."""
-    if isinstance(obs, Mapping) and kind in ("camera", "state", "lidar") and kind in obs:
-        return obs[kind]
+    if isinstance(obs, Mapping) and observation in ("camera", "state", "lidar") and observation in obs:
+        return obs[observation]
     return obs
 
 

@@ -26,26 +26,26 @@ def build_learner(entry: LearnerEntry, config: Mapping[str, Any], env: Any) -> A
     return entry.build(env, cfg, int(config["learner"].get("num_envs", 1)))
 
 
-def policy_space(space: spaces.Space[Any], kind: str) -> spaces.Space[Any]:
-    """The part of an observation space a policy trained on ``kind`` observations reads."""
-    if isinstance(space, spaces.Dict) and kind in space.spaces:
-        return space.spaces[kind]
+def policy_space(space: spaces.Space[Any], observation: str) -> spaces.Space[Any]:
+    """The part of an observation space a policy trained on ``observation`` reads."""
+    if isinstance(space, spaces.Dict) and observation in space.spaces:
+        return space.spaces[observation]
     return space
 
 
 class PolicySpaces:
     """A ParallelEnv's agents and spaces as the policy sees them (a "camera_state" video env
-    shows the policy only its ``kind`` part)."""
+    shows the policy only its ``observation`` part)."""
 
-    def __init__(self, env: MultiCarRaceEnv, kind: str) -> None:
+    def __init__(self, env: MultiCarRaceEnv, observation: str) -> None:
         self.env = env
-        self.kind = kind
+        self.observation = observation
         self.possible_agents = list(env.possible_agents)
         self.state_space = env.state_space
 
     def observation_space(self, agent: str) -> spaces.Space[Any]:
         """The part of the agent's observation space the policy reads."""
-        return policy_space(self.env.observation_space(agent), self.kind)
+        return policy_space(self.env.observation_space(agent), self.observation)
 
     def action_space(self, agent: str) -> spaces.Space[Any]:
         """The agent's action space, unchanged."""
@@ -55,7 +55,8 @@ class PolicySpaces:
 def restore_learner(config: Mapping[str, Any], checkpoint: Path, env: Any) -> Any:
     """A learner from a checkpoint, for acting on ``env`` (a single eval env)."""
     entry = LEARNERS[config["learner"]["name"]]
-    kind = str(config["env"]["observation"])
+    observation = str(config["env"]["observation"])
     if entry.multi_agent:
-        return entry.restore(checkpoint, PolicySpaces(env, kind))
-    return entry.restore(checkpoint, (policy_space(env.observation_space, kind), env.action_space))
+        return entry.restore(checkpoint, PolicySpaces(env, observation))
+    space = policy_space(env.observation_space, observation)
+    return entry.restore(checkpoint, (space, env.action_space))
