@@ -363,26 +363,17 @@ class BallWeightSet(WeightSet):
         return {}
 
 
-#: Older names of an uncertainty spec's keys, still read (presets, run configs and
-#: checkpoints written before the rename): old name -> current name.
-UNCERTAINTY_ALIASES = {"kind": "shape"}
-
-
 def current_spec(spec: Any) -> Any:
-    """``spec`` with the older names of its keys (:data:`UNCERTAINTY_ALIASES`) replaced by
-    the current ones; anything not a table comes back unchanged (for
-    :func:`make_weight_set` to refuse). Both names at once are refused."""
-    if not isinstance(spec, Mapping):
+    """``spec`` with its older key ``kind`` (the name ``shape`` had in presets, run
+    configs and checkpoints written before it) renamed ``shape``, in its place among
+    the keys, so that a config written again reads as the user wrote it; anything
+    not a table comes back unchanged (for :func:`make_weight_set` to refuse). Both
+    names at once are refused."""
+    if not isinstance(spec, Mapping) or "kind" not in spec:
         return spec
-    out = dict(spec)
-    for old, new in UNCERTAINTY_ALIASES.items():
-        if old in out:
-            if new in out:
-                raise ConfigError(
-                    f"uncertainty spec: {old!r} is the older name of {new!r}; give one of them"
-                )
-            out[new] = out.pop(old)
-    return out
+    if "shape" in spec:
+        raise ConfigError("uncertainty spec: 'kind' is the older name of 'shape'; give one of them")
+    return {("shape" if k == "kind" else k): v for k, v in spec.items()}
 
 
 def make_weight_set(

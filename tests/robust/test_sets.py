@@ -217,7 +217,7 @@ def test_the_older_key_kind_still_reads_as_shape(spec: dict) -> None:
     terms = np.array([[0.3, -1.0, 2.0], [1.0, 0.5, -0.2]])
     for got, want in zip(old_set.worst_case(terms), new_set.worst_case(terms), strict=True):
         assert np.array_equal(got, want)
-    assert current_spec(old) == spec
+    assert current_spec(old) == spec and list(current_spec(old)) == list(spec)  # same order
 
 
 def test_bad_term_tables_are_clear_errors() -> None:
