@@ -48,14 +48,14 @@ from robust_marl.algos.ppo import PPO, PPOConfig
 from robust_marl.common.training import train
 
 
-def config_for(kind: str) -> dict[str, Any]:
-    if kind == "ppo_camera_critic":
+def config_for(case: str) -> dict[str, Any]:
+    if case == "ppo_camera_critic":
         return load_preset("stage1_camera_ppo", ['learner.critic_obs=""', "env.object_features=0"])
     return load_preset("stage1_camera_ppo")
 
 
-def time_ppo(kind: str, steps: int) -> tuple[float, float, int]:
-    config = config_for(kind)
+def time_ppo(case: str, steps: int) -> tuple[float, float, int]:
+    config = config_for(case)
     env = make_train_env(config, [])
     try:
         learner = build_learner(LEARNERS["ppo"], config, env)
@@ -98,20 +98,20 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
-    kinds = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
+    cases = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
              "dagger_env_processes")  # fmt: skip
-    walls: dict[str, list[float]] = {k: [] for k in kinds}
-    cpus: dict[str, list[float]] = {k: [] for k in kinds}
+    walls: dict[str, list[float]] = {k: [] for k in cases}
+    cpus: dict[str, list[float]] = {k: [] for k in cases}
     loads = [os.getloadavg()[0]]
     for _ in range(args.repeats):
-        for kind in kinds:
-            if kind.startswith("dagger"):
-                threads = 0 if kind == "dagger" else 2
-                wall, cpu, n = time_dagger(args.steps, threads, kind == "dagger_env_processes")
+        for case in cases:
+            if case.startswith("dagger"):
+                threads = 0 if case == "dagger" else 2
+                wall, cpu, n = time_dagger(args.steps, threads, case == "dagger_env_processes")
             else:
-                wall, cpu, n = time_ppo(kind, args.steps)
-            walls[kind].append(n / wall)
-            cpus[kind].append(n / cpu)
+                wall, cpu, n = time_ppo(case, args.steps)
+            walls[case].append(n / wall)
+            cpus[case].append(n / cpu)
             loads.append(os.getloadavg()[0])
     out = {
         "steps_per_timing": args.steps,
@@ -124,7 +124,7 @@ def main() -> None:
                 "samples_per_cpu_s": round(statistics.median(cpus[k]), 1),
                 "all_wall": [round(x, 1) for x in walls[k]],
             }
-            for k in kinds
+            for k in cases
         },
     }
     print(json.dumps(out, indent=2))

@@ -45,27 +45,27 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _hull_game(seed: int, kind: str = "hull"):  # -> RobustMatrixGame of the imported package
+def _hull_game(seed: int, set_shape: str = "hull"):  # -> RobustMatrixGame of the imported package
     """Random 10x10 game: hull of the nominal and 4 perturbations, or a box of radii up to 0.3."""
     from robust_marl.games import MatrixGame, RobustMatrixGame
 
     rng = np.random.default_rng(seed)
     a, b = rng.normal(size=(10, 10)), rng.normal(size=(10, 10))
-    if kind == "box":
+    if set_shape == "box":
         radii = [rng.uniform(0.0, 0.3, size=(10, 10)) for _ in range(2)]
         return RobustMatrixGame.box(MatrixGame([a, b]), radii)
     verts = [np.concatenate([p[None], p + 0.3 * rng.normal(size=(4, 10, 10))]) for p in (a, b)]
     return RobustMatrixGame.hull(MatrixGame([a, b]), verts)
 
 
-def solve_hull_games(seeds: int, kind: str = "hull") -> dict[str, list]:
+def solve_hull_games(seeds: int, set_shape: str = "hull") -> dict[str, list]:
     """Solve the benchmark games with whichever ``robust_marl`` is importable."""
     import robust_marl.games
     from robust_marl.games import solve_robust_nash
 
     times, methods, profiles = [], [], []
     for seed in range(seeds):
-        game = _hull_game(seed, kind)
+        game = _hull_game(seed, set_shape)
         t0 = time.perf_counter()
         res = solve_robust_nash(game)
         times.append(time.perf_counter() - t0)
@@ -75,11 +75,11 @@ def solve_hull_games(seeds: int, kind: str = "hull") -> dict[str, list]:
     return {"seconds": times, "methods": methods, "profiles": profiles, "package": package}
 
 
-def _summary(raw: dict[str, list], kind: str = "hull") -> dict[str, object]:
+def _summary(raw: dict[str, list], set_shape: str = "hull") -> dict[str, object]:
     from robust_marl.games import robust_nash_gap
 
     gaps = [
-        robust_nash_gap(_hull_game(seed, kind), [np.array(s) for s in prof])
+        robust_nash_gap(_hull_game(seed, set_shape), [np.array(s) for s in prof])
         for seed, prof in enumerate(raw["profiles"])
     ]
     return {
@@ -91,21 +91,24 @@ def _summary(raw: dict[str, list], kind: str = "hull") -> dict[str, object]:
     }
 
 
-def bench_hull(seeds: int, baseline: str | None, kind: str = "hull") -> dict[str, object]:
-    out: dict[str, object] = {"size": "10x10", "sets": kind, "seeds": seeds}
-    if kind == "hull":
+def bench_hull(seeds: int, baseline: str | None, set_shape: str = "hull") -> dict[str, object]:
+    out: dict[str, object] = {"size": "10x10", "sets": set_shape, "seeds": seeds}
+    if set_shape == "hull":
         out["vertices_per_player"] = 5
     if baseline is not None:
         out["baseline"] = {
             "revision": baseline,
-            **_summary(_run_baseline(baseline, seeds, kind), kind),
+            **_summary(_run_baseline(baseline, seeds, set_shape), set_shape),
         }
     load = os.getloadavg()[0]
-    out["current"] = {**_summary(solve_hull_games(seeds, kind), kind), "load_average_1min": load}
+    out["current"] = {
+        **_summary(solve_hull_games(seeds, set_shape), set_shape),
+        "load_average_1min": load,
+    }
     return out
 
 
-def _run_baseline(revision: str, seeds: int, kind: str = "hull") -> dict[str, list]:
+def _run_baseline(revision: str, seeds: int, set_shape: str = "hull") -> dict[str, list]:
     """The benchmark games solved by the package at ``revision``, in a subprocess."""
     with tempfile.TemporaryDirectory() as tmp:
         archive = subprocess.run(
@@ -121,7 +124,7 @@ def _run_baseline(revision: str, seeds: int, kind: str = "hull") -> dict[str, li
         )
         env = {**os.environ, "PYTHONPATH": os.pathsep.join([tmp, str(ROOT)])}
         done = subprocess.run(
-            [sys.executable, "-c", code, str(seeds), kind],
+            [sys.executable, "-c", code, str(seeds), set_shape],
             check=True,
             capture_output=True,
             text=True,

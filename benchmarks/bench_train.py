@@ -103,8 +103,8 @@ def bytes_per_transition() -> float:
     return learner.buffer.bytes_per_transition
 
 
-def bench_ppo(kind: str, steps: int) -> dict[str, Any]:
-    if kind == "vector":
+def bench_ppo(case: str, steps: int) -> dict[str, Any]:
+    if case == "vector":
         env = make_vector_env([ReachTargetEnv] * 8)
         cfg = PPOConfig(num_steps=128, seed=0)
     else:

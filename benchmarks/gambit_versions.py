@@ -153,12 +153,12 @@ def _robust_record(res: Any) -> dict[str, Any]:
     }
 
 
-def _robust_game(kind: str, shape: tuple[int, ...], seed: int) -> RobustMatrixGame:
+def _robust_game(set_shape: str, shape: tuple[int, ...], seed: int) -> RobustMatrixGame:
     rng = np.random.default_rng(seed)
     nominal = MatrixGame([rng.normal(size=shape) for _ in shape])
-    if kind == "box":
+    if set_shape == "box":
         return RobustMatrixGame.box(nominal, [rng.uniform(0, 0.3, size=shape) for _ in shape])
-    if kind == "ball":
+    if set_shape == "ball":
         return RobustMatrixGame.ball(nominal, 0.2)
     verts = [
         np.concatenate([p[None], p + 0.3 * rng.normal(size=(3, *shape))]) for p in nominal.payoffs
@@ -180,14 +180,14 @@ def _solver_cases() -> dict[str, dict[str, Any]]:
             cases[f"solve_nash/{name}/logit"] = _timed(
                 lambda g=game: _nash_record(solve_nash(g, method="logit"))
             )
-    for kind in ("hull", "box", "ball"):
+    for set_shape in ("hull", "box", "ball"):
         for seed in range(3):
-            game2 = _robust_game(kind, (3, 3), 500 + seed)
-            cases[f"solve_robust_nash/{kind}_3x3_seed{seed}"] = _timed(
+            game2 = _robust_game(set_shape, (3, 3), 500 + seed)
+            cases[f"solve_robust_nash/{set_shape}_3x3_seed{seed}"] = _timed(
                 lambda g=game2: _robust_record(solve_robust_nash(g, find_all=True))
             )
-            game3 = _robust_game(kind, (2, 2, 2), 600 + seed)
-            cases[f"solve_robust_nash_n_player/{kind}_2x2x2_seed{seed}"] = _timed(
+            game3 = _robust_game(set_shape, (2, 2, 2), 600 + seed)
+            cases[f"solve_robust_nash_n_player/{set_shape}_2x2x2_seed{seed}"] = _timed(
                 lambda g=game3: _robust_record(solve_robust_nash_n_player(g))
             )
     return cases

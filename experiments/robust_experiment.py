@@ -22,8 +22,8 @@ one method, car 1 from the other, the same seed), scored in every arena.
 Every evaluation episode (test, validation, a nature's training) starts the cars
 at seeded random poses (``random_start``), the episode's reset seed drawing them:
 the policies act deterministically and the race has no other noise, so from the
-fixed grid every episode of a policy would be the same trajectory. Each kind of
-episode takes its seeds from its own range (:data:`SEED_OFFSETS`), so a
+fixed grid every episode of a policy would be the same trajectory. Each split of
+the episodes takes its seeds from its own range (:data:`SEED_OFFSETS`), so a
 checkpoint is chosen on other starts than the ones it is scored on. Training
 starts from the grid (the multi-car race's default), as ``race train`` does for
 stage 3.
@@ -132,32 +132,32 @@ def eval_env_options(s: Settings) -> dict[str, Any]:
     return {**env_options(s), "random_start": s.random_start}
 
 
-#: Where each kind of episode takes its reset seeds, as offsets from ``--eval-seed``:
+#: Where each split of the episodes takes its reset seeds, as offsets from ``--eval-seed``:
 #: the test episodes every score is read from, the episodes a trained nature learns
-#: on, and the validation episodes that choose a checkpoint. Each kind owns
-#: :data:`SEED_RANGE_WIDTH` seeds, so no start pose serves two kinds.
+#: on, and the validation episodes that choose a checkpoint. Each split owns
+#: :data:`SEED_RANGE_WIDTH` seeds, so no start pose serves two splits.
 SEED_OFFSETS = {"test": 0, "nature": 10_000, "validation": 20_000}
 SEED_RANGE_WIDTH = 10_000
 
 
-def episode_seeds(s: Settings, kind: str) -> range:
-    """The reset seeds of one kind of episode (:data:`SEED_OFFSETS`), one per episode."""
-    if kind not in SEED_OFFSETS:
-        raise ConfigError(f"episode kind must be one of {sorted(SEED_OFFSETS)}, got {kind!r}")
+def episode_seeds(s: Settings, split: str) -> range:
+    """The reset seeds of one split of the episodes (:data:`SEED_OFFSETS`), one per episode."""
+    if split not in SEED_OFFSETS:
+        raise ConfigError(f"episode split must be one of {sorted(SEED_OFFSETS)}, got {split!r}")
     count = {"test": s.eval_episodes, "nature": s.nature_episodes, "validation": s.select_episodes}
-    n = count[kind]
+    n = count[split]
     if not 0 <= n <= SEED_RANGE_WIDTH:
-        raise ConfigError(f"{kind} episodes must be in [0, {SEED_RANGE_WIDTH}], got {n}")
-    start = s.eval_seed + SEED_OFFSETS[kind]
+        raise ConfigError(f"{split} episodes must be in [0, {SEED_RANGE_WIDTH}], got {n}")
+    start = s.eval_seed + SEED_OFFSETS[split]
     return range(start, start + n)
 
 
 def seed_ranges(s: Settings) -> dict[str, list[int]]:
-    """Every kind's first and last reset seed (empty for a kind with no episodes)."""
+    """Every split's first and last reset seed (empty for a split with no episodes)."""
     out = {}
-    for kind in SEED_OFFSETS:
-        seeds = episode_seeds(s, kind)
-        out[kind] = [seeds.start, seeds.stop - 1] if len(seeds) else []
+    for split in SEED_OFFSETS:
+        seeds = episode_seeds(s, split)
+        out[split] = [seeds.start, seeds.stop - 1] if len(seeds) else []
     return out
 
 
@@ -186,9 +186,9 @@ def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
 
 def evaluate(
     policy: Any, s: Settings, seed: int, agents: list[str] | None, nature: bool,
-    kind: str = "test", env: Any = None,
+    split: str = "test", env: Any = None,
 ) -> Any:  # fmt: skip
-    """Score ``policy`` in every arena on the experiment's ``kind`` of episodes
+    """Score ``policy`` in every arena on the experiment's ``split`` of the episodes
     (:func:`episode_seeds`: ``test`` or ``validation``), a trained nature (on the
     ``nature`` episodes) with ``nature``; ``env`` (closed afterwards) replaces the
     state-vector race, e.g. by its camera twin."""
@@ -196,7 +196,7 @@ def evaluate(
         env = make_env("multicar", **eval_env_options(s))
     try:
         ws = hull(s)
-        seeds, nature_seeds = episode_seeds(s, kind), episode_seeds(s, "nature")
+        seeds, nature_seeds = episode_seeds(s, split), episode_seeds(s, "nature")
         return robust_evaluate(
             policy, env, dict.fromkeys(agents or env.possible_agents, ws),
             episodes=len(seeds), seed=seeds.start,
@@ -259,7 +259,7 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
     best: dict[str, Any] = {"score": -float("inf"), "step": None}
 
     def validate(lrn: Any) -> dict[str, float]:
-        res = evaluate(lrn, s, seed, None, nature=False, kind="validation")
+        res = evaluate(lrn, s, seed, None, nature=False, split="validation")
         score = per_seed(res, metric)
         if score >= best["score"]:
             best.update(score=score, step=lrn.global_step)
@@ -383,7 +383,7 @@ def main() -> None:
         ("--select-episodes", args.select_episodes),
     ):
         if n > SEED_RANGE_WIDTH:
-            raise SystemExit(f"{flag} must be <= {SEED_RANGE_WIDTH} (one kind's seed range)")
+            raise SystemExit(f"{flag} must be <= {SEED_RANGE_WIDTH} (one split's seed range)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     s = Settings(

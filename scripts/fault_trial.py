@@ -7,8 +7,8 @@ in subprocesses against bad files, bad paths, signals, a full disk and kill -9.
 Prints one row per case (case, expected, observed, ok) and the count; each kill -9
 trial kills a training run at a random moment, resumes it (or, killed before its
 first checkpoint, starts it again) and checks that the run finishes, that
-metrics.csv is consistent (one row per step and kind, the last at the budget), that
-no ``.tmp`` file is left and that the best evaluation is never worse after the
+metrics.csv is consistent (one row per step and phase, train or eval; the last at
+the budget), that no ``.tmp`` file is left and that the best evaluation is never worse after the
 resume. Cases that need what the machine lacks (``chattr +i``, a tmpfs mount) are
 reported as skipped, with the reason.
 """
@@ -183,12 +183,12 @@ def metrics_problem(run: Path, total: int) -> str | None:
     last = -1
     for r in rows:
         step = int(float(r["global_step"]))
-        kind = "eval" if r.get("eval/completion_pct") else "train"
-        if (step, kind) in seen:
-            return f"duplicate {kind} row at step {step}"
+        phase = "eval" if r.get("eval/completion_pct") else "train"
+        if (step, phase) in seen:
+            return f"duplicate {phase} row at step {step}"
         if step < last:
             return f"step {step} after {last}"
-        seen.add((step, kind))
+        seen.add((step, phase))
         last = step
     if last != total:
         return f"last row at step {last}, budget {total}"

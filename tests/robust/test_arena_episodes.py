@@ -51,18 +51,18 @@ def test_test_validation_and_nature_seeds_are_disjoint(tmp_path: Path) -> None:
             rx, tmp_path, eval_episodes=n_test, nature_episodes=n_nature,
             select_episodes=n_val, eval_seed=seed,
         )  # fmt: skip
-        seeds = {kind: set(rx.episode_seeds(s, kind)) for kind in rx.SEED_OFFSETS}
+        seeds = {split: set(rx.episode_seeds(s, split)) for split in rx.SEED_OFFSETS}
         assert len(seeds["test"]) == n_test and len(seeds["validation"]) == n_val
         assert len(seeds["nature"]) == n_nature
         for a, b in combinations(seeds, 2):
             assert seeds[a].isdisjoint(seeds[b]), (a, b)
         ranges = rx.seed_ranges(s)
         assert ranges["test"] == [seed, seed + n_test - 1]
-    # More episodes than a range holds would run into the next kind's seeds.
+    # More episodes than a range holds would run into the next split's seeds.
     s = tiny_settings(rx, tmp_path, select_episodes=width + 1)
     with pytest.raises(ConfigError, match="validation episodes must be in"):
         rx.episode_seeds(s, "validation")
-    with pytest.raises(ConfigError, match="episode kind must be one of"):
+    with pytest.raises(ConfigError, match="episode split must be one of"):
         rx.episode_seeds(s, "training")
 
 
@@ -83,7 +83,7 @@ def test_random_starts_make_the_episodes_of_a_deterministic_policy_differ(
     # Same seeds, same episodes: the spread is over starts, not run-to-run noise.
     assert rx.evaluate(policy, s, 0, None, nature=False) == test
     # Validation plays other starts, so its score is not the test score.
-    val = rx.evaluate(policy, s, 0, None, nature=False, kind="validation")
+    val = rx.evaluate(policy, s, 0, None, nature=False, split="validation")
     assert rx.per_seed(val, "nominal") != rx.per_seed(test, "nominal")
     # From the fixed grid every episode is one trajectory: no spread at all, and
     # "validation on other seeds" scores exactly the test episodes.
@@ -91,5 +91,5 @@ def test_random_starts_make_the_episodes_of_a_deterministic_policy_differ(
     fixed = rx.evaluate(policy, grid, 0, None, nature=False)
     for row in fixed["agents"].values():
         assert row["nominal"]["std"] == pytest.approx(0.0, abs=1e-9)
-    fixed_val = rx.evaluate(policy, grid, 0, None, nature=False, kind="validation")
+    fixed_val = rx.evaluate(policy, grid, 0, None, nature=False, split="validation")
     assert rx.per_seed(fixed_val, "nominal") == pytest.approx(rx.per_seed(fixed, "nominal"))

@@ -49,7 +49,7 @@ def test_the_scored_checkpoint_is_the_best_validated_one(tmp_path: Path) -> None
     chosen = MADDPG.from_checkpoint(job / "best.pt", env)
     env.close()
     assert chosen.global_step == sel["best_step"]
-    again = rx.evaluate(chosen, s, 0, None, nature=False, kind="validation")
+    again = rx.evaluate(chosen, s, 0, None, nature=False, split="validation")
     assert rx.per_seed(again, "nominal") == pytest.approx(best, abs=1e-9)
     assert sel["seeds"] == rx.seed_ranges(s)["validation"]
     assert all(h["std"] is not None and h["std"] >= 0 for h in history)

@@ -52,29 +52,31 @@ MAKERS = {"hull": hull, "box": box, "ball": ball}
 
 @settings(max_examples=40, deadline=None)
 @given(
-    kind=st.sampled_from(sorted(MAKERS)),
+    set_shape=st.sampled_from(sorted(MAKERS)),
     set_seed=st.integers(0, 2**16),
     raw=st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=3, max_size=3),
 )
-def test_any_raw_vector_maps_inside_the_set(kind: str, set_seed: int, raw: list[float]) -> None:
-    s = MAKERS[kind](set_seed)
+def test_any_raw_vector_maps_inside_the_set(
+    set_shape: str, set_seed: int, raw: list[float]
+) -> None:
+    s = MAKERS[set_shape](set_seed)
     z = torch.tensor(raw[: s.param_dim], dtype=torch.float32)
     w = s.weights_from_raw(z[None])[0].numpy()
     assert w.shape == (3,) and np.all(np.isfinite(w))
-    assert s.contains(w, atol=1e-7), (kind, raw, w)
+    assert s.contains(w, atol=1e-7), (set_shape, raw, w)
 
 
 @settings(max_examples=25, deadline=None)
 @given(
-    kind=st.sampled_from(sorted(MAKERS)),
+    set_shape=st.sampled_from(sorted(MAKERS)),
     set_seed=st.integers(0, 2**16),
     net_seed=st.integers(0, 2**16),
     states=st.lists(st.lists(finite, min_size=4, max_size=4), min_size=1, max_size=8),
 )
 def test_nature_outputs_stay_inside_for_random_inputs(
-    kind: str, set_seed: int, net_seed: int, states: list[list[float]]
+    set_shape: str, set_seed: int, net_seed: int, states: list[list[float]]
 ) -> None:
-    s = MAKERS[kind](set_seed)
+    s = MAKERS[set_shape](set_seed)
     net = NatureNet([spaces.Box(-10, 10, (4,), np.float32)], s, hidden=(16,))
     init_module(net, torch.Generator().manual_seed(net_seed))
     with torch.no_grad():  # large weights push outputs to the set's boundary
@@ -82,7 +84,7 @@ def test_nature_outputs_stay_inside_for_random_inputs(
             p.mul_(50.0)
         w = net([torch.tensor(states, dtype=torch.float32)]).numpy()
     for row in w:
-        assert s.contains(row, atol=1e-7), (kind, row)
+        assert s.contains(row, atol=1e-7), (set_shape, row)
 
 
 def brute_force_min(s: WeightSet, t: np.ndarray, rng: np.random.Generator) -> float:
@@ -101,11 +103,11 @@ def brute_force_min(s: WeightSet, t: np.ndarray, rng: np.random.Generator) -> fl
     return float(np.min(pts @ t))
 
 
-@pytest.mark.parametrize("kind", sorted(MAKERS))
-def test_worst_case_is_exact(kind: str) -> None:
+@pytest.mark.parametrize("set_shape", sorted(MAKERS))
+def test_worst_case_is_exact(set_shape: str) -> None:
     rng = np.random.default_rng(0)
     for seed in range(20):
-        s = MAKERS[kind](seed)
+        s = MAKERS[set_shape](seed)
         t = rng.normal(size=3)
         w, value = s.worst_case(t)
         assert s.contains(w, atol=1e-9)
@@ -115,7 +117,7 @@ def test_worst_case_is_exact(kind: str) -> None:
         assert value <= sampled + 1e-9
         assert sampled - value < 0.05 * (1 + abs(value))
     # Batched: one worst case per row.
-    s = MAKERS[kind](1)
+    s = MAKERS[set_shape](1)
     ts = rng.normal(size=(5, 3))
     _, values = s.worst_case(ts)
     assert values.shape == (5,)
