@@ -52,11 +52,11 @@ from robust_marl.algos.ppo import PPO, PPOConfig
 from robust_marl.common.training import train
 
 
-def config_for(kind: str) -> dict[str, Any]:
-    if kind == "ppo_camera_critic":
+def config_for(case: str) -> dict[str, Any]:
+    if case == "ppo_camera_critic":
         return load_preset("stage1_camera_ppo", ['learner.critic_obs=""', "env.object_features=0"])
-    if kind.startswith("ppo_state_teacher"):
-        processes = kind.endswith("env_processes")
+    if case.startswith("ppo_state_teacher"):
+        processes = case.endswith("env_processes")
         return load_preset(
             "stage1_camera_teacher", [f"train.env_processes={str(processes).lower()}"]
         )
@@ -69,8 +69,8 @@ def children_cpu() -> float:
     return kids.ru_utime + kids.ru_stime
 
 
-def time_ppo(kind: str, steps: int) -> tuple[float, float, int]:
-    config = config_for(kind)
+def time_ppo(case: str, steps: int) -> tuple[float, float, int]:
+    config = config_for(case)
     env = make_train_env(config, [])
     try:
         learner = build_learner(LEARNERS["ppo"], config, env)
@@ -119,25 +119,25 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
-    kinds: tuple[str, ...] = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
+    cases: tuple[str, ...] = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
              "dagger_env_processes", "ppo_state_teacher", "ppo_state_teacher_env_processes")  # fmt: skip
     if args.only:
-        unknown = sorted(set(args.only.split(",")) - set(kinds))
+        unknown = sorted(set(args.only.split(",")) - set(cases))
         if unknown:
-            parser.error(f"--only: unknown rows {unknown}; rows are {', '.join(kinds)}")
-        kinds = tuple(k for k in kinds if k in args.only.split(","))
-    walls: dict[str, list[float]] = {k: [] for k in kinds}
-    cpus: dict[str, list[float]] = {k: [] for k in kinds}
+            parser.error(f"--only: unknown rows {unknown}; rows are {', '.join(cases)}")
+        cases = tuple(k for k in cases if k in args.only.split(","))
+    walls: dict[str, list[float]] = {k: [] for k in cases}
+    cpus: dict[str, list[float]] = {k: [] for k in cases}
     loads = [os.getloadavg()[0]]
     for _ in range(args.repeats):
-        for kind in kinds:
-            if kind.startswith("dagger"):
-                threads = 0 if kind == "dagger" else 2
-                wall, cpu, n = time_dagger(args.steps, threads, kind == "dagger_env_processes")
+        for case in cases:
+            if case.startswith("dagger"):
+                threads = 0 if case == "dagger" else 2
+                wall, cpu, n = time_dagger(args.steps, threads, case == "dagger_env_processes")
             else:
-                wall, cpu, n = time_ppo(kind, args.steps)
-            walls[kind].append(n / wall)
-            cpus[kind].append(n / cpu)
+                wall, cpu, n = time_ppo(case, args.steps)
+            walls[case].append(n / wall)
+            cpus[case].append(n / cpu)
             loads.append(os.getloadavg()[0])
     out = {
         "steps_per_timing": args.steps,
@@ -150,7 +150,7 @@ def main() -> None:
                 "samples_per_cpu_s": round(statistics.median(cpus[k]), 1),
                 "all_wall": [round(x, 1) for x in walls[k]],
             }
-            for k in kinds
+            for k in cases
         },
     }
     print(json.dumps(out, indent=2))

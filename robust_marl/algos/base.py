@@ -1,9 +1,10 @@
 """The learner base class: one checkpoint layout, written once for every learner.
 
 In the spirit of Stable-Baselines3's ``BaseAlgorithm``: a subclass's
-``__init__`` stores its hyper-parameters and spaces, seeds ``rng`` and
-``torch_gen``, then calls :meth:`Learner._setup_model`, which builds the
-networks, optimisers and buffers (a subclass extends it after ``super()``).
+``__init__`` stores its hyper-parameters and spaces, then calls
+:meth:`Learner._build`, which seeds ``rng`` and ``torch_gen`` and calls
+:meth:`Learner._setup_model`, which builds the networks, optimisers and
+buffers (a subclass extends it after ``super()``).
 What a subclass declares:
 
 * :meth:`Learner.modules`: its networks by name (``"net"``, ``"actor/car_0"``,
@@ -61,7 +62,8 @@ L = TypeVar("L", bound="Learner")
 class Learner(ABC):
     """Base of PPO, MAPPO, MADDPG and their subclasses (module docstring)."""
 
-    #: The name a checkpoint records (``load`` refuses another learner's file).
+    #: The learner's kind: the name a checkpoint records under ``"kind"`` (``load``
+    #: refuses another learner's file). In this project ``kind`` means this alone.
     kind: ClassVar[str]
     #: The config dataclass; it must have ``from_dict``.
     config_cls: ClassVar[type]
@@ -109,7 +111,7 @@ class Learner(ABC):
     @classmethod
     @abstractmethod
     def from_env(cls: type[L], env: Any, config: Any = None) -> L:
-        """Build for an env (the subclass says which kind)."""
+        """Build for an env (the subclass says which env it takes)."""
 
     def _buffer_state(self, include_buffer: bool) -> dict[str, Any] | None:
         """The replay buffer's state (None: no buffer, or not asked for)."""
@@ -119,6 +121,21 @@ class Learner(ABC):
         raise ConfigError(f"{self.kind} keeps no replay buffer, but the checkpoint holds one")
 
     # ------------------------------------------------------------ written once
+    def _build(self) -> None:
+        """Seed ``rng`` and ``torch_gen`` from the config's ``seed``, build the model
+        (:meth:`_setup_model`, on the CPU, from that generator) and move it to the
+        config's device; the step counters start at 0. Every learner's ``__init__``
+        calls it once its settings are stored, so all of them draw their initial
+        weights in the same way."""
+        seed = self.config.seed
+        self.rng = np.random.default_rng(seed)
+        self.torch_gen = torch.Generator().manual_seed(seed)
+        self._resolve_device()
+        self._setup_model()
+        self._place_on_device()
+        self.global_step = 0
+        self.updates = 0
+
     def _resolve_device(self) -> None:
         """``self.device`` from the config (before anything is built: a "cuda" that is
         not there is refused at once)."""
@@ -191,8 +208,11 @@ class Learner(ABC):
     def load(self, path: str | os.PathLike[str]) -> None:
         """Restore a checkpoint written by :meth:`save` for the same config and spaces."""
         data = load_checkpoint(path, self.kind)
-        # A checkpoint from before a field existed has that field's default.
-        saved = with_field_defaults(type(self.config), data["config"])
+        # A checkpoint from before a field existed has that field's default; one written
+        # before a key's rename (an uncertainty spec's ``kind``, now ``shape``) is
+        # compared under the current names.
+        saved = type(self.config).current_fields(data["config"])
+        saved = with_field_defaults(type(self.config), saved)
         current = config_to_dict(self.config)
         # Where a file was trained is not part of the model: it loads on any device.
         saved.pop("device", None)

@@ -18,6 +18,7 @@ from robust_marl.robust.weight_sets import (
     BoxWeightSet,
     HullWeightSet,
     WeightSet,
+    current_spec,
     make_weight_set,
     weight_vector,
     weighted_sum,
@@ -51,29 +52,31 @@ MAKERS = {"hull": hull, "box": box, "ball": ball}
 
 @settings(max_examples=40, deadline=None)
 @given(
-    kind=st.sampled_from(sorted(MAKERS)),
+    set_shape=st.sampled_from(sorted(MAKERS)),
     set_seed=st.integers(0, 2**16),
     raw=st.lists(st.floats(-1e6, 1e6, allow_nan=False), min_size=3, max_size=3),
 )
-def test_any_raw_vector_maps_inside_the_set(kind: str, set_seed: int, raw: list[float]) -> None:
-    s = MAKERS[kind](set_seed)
+def test_any_raw_vector_maps_inside_the_set(
+    set_shape: str, set_seed: int, raw: list[float]
+) -> None:
+    s = MAKERS[set_shape](set_seed)
     z = torch.tensor(raw[: s.param_dim], dtype=torch.float32)
     w = s.weights_from_raw(z[None])[0].numpy()
     assert w.shape == (3,) and np.all(np.isfinite(w))
-    assert s.contains(w, atol=1e-7), (kind, raw, w)
+    assert s.contains(w, atol=1e-7), (set_shape, raw, w)
 
 
 @settings(max_examples=25, deadline=None)
 @given(
-    kind=st.sampled_from(sorted(MAKERS)),
+    set_shape=st.sampled_from(sorted(MAKERS)),
     set_seed=st.integers(0, 2**16),
     net_seed=st.integers(0, 2**16),
     states=st.lists(st.lists(finite, min_size=4, max_size=4), min_size=1, max_size=8),
 )
 def test_nature_outputs_stay_inside_for_random_inputs(
-    kind: str, set_seed: int, net_seed: int, states: list[list[float]]
+    set_shape: str, set_seed: int, net_seed: int, states: list[list[float]]
 ) -> None:
-    s = MAKERS[kind](set_seed)
+    s = MAKERS[set_shape](set_seed)
     net = NatureNet([spaces.Box(-10, 10, (4,), np.float32)], s, hidden=(16,))
     init_module(net, torch.Generator().manual_seed(net_seed))
     with torch.no_grad():  # large weights push outputs to the set's boundary
@@ -81,7 +84,7 @@ def test_nature_outputs_stay_inside_for_random_inputs(
             p.mul_(50.0)
         w = net([torch.tensor(states, dtype=torch.float32)]).numpy()
     for row in w:
-        assert s.contains(row, atol=1e-7), (kind, row)
+        assert s.contains(row, atol=1e-7), (set_shape, row)
 
 
 def brute_force_min(s: WeightSet, t: np.ndarray, rng: np.random.Generator) -> float:
@@ -100,11 +103,11 @@ def brute_force_min(s: WeightSet, t: np.ndarray, rng: np.random.Generator) -> fl
     return float(np.min(pts @ t))
 
 
-@pytest.mark.parametrize("kind", sorted(MAKERS))
-def test_worst_case_is_exact(kind: str) -> None:
+@pytest.mark.parametrize("set_shape", sorted(MAKERS))
+def test_worst_case_is_exact(set_shape: str) -> None:
     rng = np.random.default_rng(0)
     for seed in range(20):
-        s = MAKERS[kind](seed)
+        s = MAKERS[set_shape](seed)
         t = rng.normal(size=3)
         w, value = s.worst_case(t)
         assert s.contains(w, atol=1e-9)
@@ -114,7 +117,7 @@ def test_worst_case_is_exact(kind: str) -> None:
         assert value <= sampled + 1e-9
         assert sampled - value < 0.05 * (1 + abs(value))
     # Batched: one worst case per row.
-    s = MAKERS[kind](1)
+    s = MAKERS[set_shape](1)
     ts = rng.normal(size=(5, 3))
     _, values = s.worst_case(ts)
     assert values.shape == (5,)
@@ -135,26 +138,26 @@ def test_worst_case_closed_forms() -> None:
 
 def test_points_vertices_and_corners() -> None:
     h = make_weight_set(
-        {"kind": "hull", "vertices": {"fast": {"progress": 2}, "safe": {"crash": -20}},
+        {"shape": "hull", "vertices": {"fast": {"progress": 2}, "safe": {"crash": -20}},
          "include_nominal": True},
         NAMES, NOMINAL,
     )  # fmt: skip
     assert list(h.points()) == ["fast", "safe", "nominal"]
     assert np.array_equal(h.points()["nominal"], [1.0, 0.1, -5.0])
-    b = make_weight_set({"kind": "box", "radii": {"progress": 0.5, "crash": 2}}, NAMES, NOMINAL)
+    b = make_weight_set({"shape": "box", "radii": {"progress": 0.5, "crash": 2}}, NAMES, NOMINAL)
     corners = b.points()
     assert len(corners) == 4 and "progress-,crash-" in corners
     assert np.allclose(corners["progress-,crash-"], [0.5, 0.1, -7.0])
-    assert make_weight_set({"kind": "ball", "radius": 1.0}, NAMES, NOMINAL).points() == {}
+    assert make_weight_set({"shape": "ball", "radius": 1.0}, NAMES, NOMINAL).points() == {}
 
 
 @pytest.mark.parametrize(
     "spec",
     [
-        {"kind": "nominal"},
-        {"kind": "hull", "vertices": [NOMINAL]},
-        {"kind": "box", "radii": 0.0},
-        {"kind": "ball", "radius": 0.0},
+        {"shape": "nominal"},
+        {"shape": "hull", "vertices": [NOMINAL]},
+        {"shape": "box", "radii": 0.0},
+        {"shape": "ball", "radius": 0.0},
     ],
 )
 def test_singleton_sets_map_to_the_nominal_point_exactly(spec: dict) -> None:
@@ -181,20 +184,42 @@ def test_weighted_sum_matches_python_sum_bit_for_bit() -> None:
 @pytest.mark.parametrize(
     ("spec", "match"),
     [
-        ({"kind": "cube"}, "unknown uncertainty kind"),
-        ({"radius": 1.0}, "'kind'"),
-        ({"kind": "hull", "vertices": {"a": {"speed": 1.0}}}, r"unknown reward term.*speed"),
-        ({"kind": "hull"}, "vertices"),
-        ({"kind": "box", "radii": {"crash": -1.0}}, "radii must be finite and >= 0"),
-        ({"kind": "box"}, "radii"),
-        ({"kind": "ball"}, "radius"),
-        ({"kind": "ball", "radius": -1}, "radius must be finite"),
-        ({"kind": "ball", "radius": 1, "radii": 2}, "takes no key"),
+        ({"shape": "cube"}, "unknown uncertainty shape"),
+        ({"radius": 1.0}, "'shape'"),
+        ({"kind": "box", "shape": "box", "radii": 1.0}, "'kind' is the older name of 'shape'"),
+        ({"shape": "hull", "vertices": {"a": {"speed": 1.0}}}, r"unknown reward term.*speed"),
+        ({"shape": "hull"}, "vertices"),
+        ({"shape": "box", "radii": {"crash": -1.0}}, "radii must be finite and >= 0"),
+        ({"shape": "box"}, "radii"),
+        ({"shape": "ball"}, "radius"),
+        ({"shape": "ball", "radius": -1}, "radius must be finite"),
+        ({"shape": "ball", "radius": 1, "radii": 2}, "takes no key"),
     ],
 )
 def test_bad_specs_are_clear_errors(spec: dict, match: str) -> None:
     with pytest.raises(ValueError, match=match):
         make_weight_set(spec, NAMES, NOMINAL)
+
+
+@pytest.mark.parametrize(
+    "spec",
+    [
+        {"shape": "nominal"},
+        {"shape": "hull", "vertices": {"fast": {"progress": 2}}, "include_nominal": True},
+        {"shape": "box", "radii": {"progress": 0.5, "crash": 2}},
+        {"shape": "ball", "radius": 1.0, "scales": {"crash": 2.0}},
+    ],
+)
+def test_the_older_key_kind_still_reads_as_shape(spec: dict) -> None:
+    """Presets, run configs and checkpoints written before ``shape`` name it ``kind``."""
+    old = {("kind" if k == "shape" else k): v for k, v in spec.items()}
+    assert "shape" not in old
+    new_set, old_set = make_weight_set(spec, NAMES, NOMINAL), make_weight_set(old, NAMES, NOMINAL)
+    assert type(old_set) is type(new_set)
+    terms = np.array([[0.3, -1.0, 2.0], [1.0, 0.5, -0.2]])
+    for got, want in zip(old_set.worst_case(terms), new_set.worst_case(terms), strict=True):
+        assert np.array_equal(got, want)
+    assert current_spec(old) == spec and list(current_spec(old)) == list(spec)  # same order
 
 
 def test_bad_term_tables_are_clear_errors() -> None:
