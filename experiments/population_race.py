@@ -386,12 +386,40 @@ def tables(summary: Mapping[str, Any], head: str, reference: str) -> str:
             f"Opponent `{name}`"
         )  # fmt: skip
         parts += [f"## {title}", "", summary_table(s, LABELS, {}, reference)]
+        over = ", the mean over opponents" if name == "overall" else ""
         parts += [
-            "Spread within a job (std over its episodes, then the mean over seeds):",
+            f"Spread within a job (std over its episodes{over}, then the mean over seeds):",
             "",
             summary_table({**s, "paired": {}}, spread, {}, reference),
         ]
     return "\n".join(parts)
+
+
+def opponent_table(results: Sequence[Mapping[str, Any]]) -> str:
+    """How each opponent pair drives on its own (the arena code's scores of its job: its
+    ``nominal`` is its own reward), so a race against a pair that never left the grid
+    reads as such."""
+    lines = [
+        "",
+        "## The opponents on their own",
+        "",
+        "Each pair on the arena run's test episodes, mean over episodes and both cars.",
+        "",
+        "| opponent | seed | return, own reward | completion % | collisions / episode "
+        "| training minutes |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in results:
+        own = float(np.mean([a["nominal"]["mean"] for a in r["agents"].values()]))
+        info = {
+            k: float(np.mean([a["info"][k] for a in r["agents"].values()]))
+            for k in ("completion_pct", "crash_count")
+        }
+        lines.append(
+            f"| {r['method']} | {r['seed']} | {own:.2f} | {info['completion_pct']:.1f} "
+            f"| {info['crash_count']:.2f} | {r['train_seconds'] / 60:.1f} |"
+        )
+    return "\n".join(lines) + "\n"
 
 
 # ------------------------------------------------------------------ command line
@@ -470,11 +498,11 @@ def run(args: argparse.Namespace) -> None:
     race_jobs = [(pair, s) for s in range(args.seeds) for pair in pairs]
     t0 = time.perf_counter()
     out.mkdir(parents=True, exist_ok=True)
-    opp_results: list[dict[str, Any]] = []
+    opp_jobs = [(n, s) for n in names for s in ps.opponent_seeds]
     if args.summarise_only:
+        opp_results = finished_results(out / "opponents", opp_jobs)
         results = finished_results(out / "race", race_jobs)
     else:
-        opp_jobs = [(n, s) for n in names for s in ps.opponent_seeds]
         opp_results = run_jobs(opponent_job, opp_jobs, ps, out / "opponents", args.jobs)
         results = run_jobs(race_job, race_jobs, ps, out / "race", args.jobs)
     summary = summaries(results, methods, names)
@@ -489,9 +517,9 @@ def run(args: argparse.Namespace) -> None:
         "are done. A win: the faster finisher, the only finisher, or else the car with more "
         "completion; ties count 1/2. Per seed the mean over episodes, then the mean over seeds "
         f"± 95% t-interval; last columns: {reference} minus each method, paired t-test over "
-        "seeds.\n"
+        "seeds."
     )
-    table = tables(summary, head, reference)
+    table = tables(summary, head, reference) + opponent_table(opp_results)
     meta = {
         "opponents": ps.opponents,
         "held_out": held_out(hull, ps.opponents),

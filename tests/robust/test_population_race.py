@@ -125,6 +125,7 @@ def test_a_tiny_race_writes_its_tables_and_resumes(
     table = (out / "table.md").read_text()
     assert "## Opponent `aggressive`" in table and "## All opponents" in table
     assert "robust − maddpg (p)" in table and "win rate" in table
+    assert f"| aggressive | {pr.OPPONENT_SEED_BASE} |" in table
     # Every race job: 2 episodes of the race seeds against opponent seed 100.
     arena = pr.read_arena(arena_run)
     seeds = pr.race_seeds(arena, 2)
