@@ -424,11 +424,17 @@ def opponent_table(results: Sequence[Mapping[str, Any]]) -> str:
 
 # ------------------------------------------------------------------ command line
 def read_arena(run_dir: Path) -> rx.Settings:
-    """The arena run's settings as it ran (its ``settings.json``), ``out`` its directory."""
-    path = run_dir / "settings.json"
-    if not path.is_file():
-        raise ConfigError(f"--arena {run_dir}: no settings.json (not a robust_experiment run)")
-    data = json.loads(path.read_text())
+    """The arena run's settings as it ran, ``out`` its directory: its ``settings.json``,
+    or the copy in its ``results.json`` (a run whose ``settings.json`` is gone)."""
+    path, summary = run_dir / "settings.json", run_dir / "results.json"
+    if path.is_file():
+        data = json.loads(path.read_text())
+    elif summary.is_file():
+        data = json.loads(summary.read_text())["meta"]
+    else:
+        raise ConfigError(
+            f"--arena {run_dir}: no settings.json or results.json (not a robust_experiment run)"
+        )
     known = {f.name for f in dataclasses.fields(rx.Settings)} - {"preset"}
     fields = {k: v for k, v in data["settings"].items() if k in known}
     fields["out"] = str(run_dir)

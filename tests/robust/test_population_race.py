@@ -25,7 +25,7 @@ def tools() -> tuple[ModuleType, ModuleType]:
     return population_race, robust_experiment
 
 
-def tiny_arena_settings(rx: ModuleType, out: Path, **changes: Any) -> Any:
+def tiny_arena_settings(rx: ModuleType, out: Path | str, **changes: Any) -> Any:
     s = rx.Settings(
         rx.read_preset(), steps=150, batch_size=32, hidden=32, learning_starts=50,
         episode_steps=30, eval_episodes=2, nature_episodes=1, nature_steps=5,
@@ -98,6 +98,24 @@ def test_the_win_rule() -> None:
     assert pr.race_outcome(car(45.0), car(30.0)) == 1.0
     assert pr.race_outcome(car(10.0), car(30.0)) == 0.0
     assert pr.race_outcome(car(0.0), car(0.0)) == 0.5
+
+
+def test_the_arena_settings_are_read_as_the_arena_run_wrote_them(tmp_path: Path) -> None:
+    pr, rx = tools()
+    s = tiny_arena_settings(rx, "elsewhere", select_every=40, eval_episodes=4)
+    with pytest.raises(ConfigError, match=r"no settings\.json or results\.json"):
+        pr.read_arena(tmp_path)
+    # robust_experiment's results.json keeps the settings in its meta ...
+    meta = {"settings": rx.settings_dict(s), "preset": s.preset, "load_average": [1, 1, 1]}
+    write_json(tmp_path / "results.json", {"meta": meta, "runs": []})
+    assert pr.read_arena(tmp_path) == dataclasses.replace(s, out=str(tmp_path))
+    # ... and settings.json, written before any job, is read first.
+    other = dataclasses.replace(s, episode_steps=77)
+    write_json(
+        tmp_path / "settings.json", {"settings": rx.settings_dict(other), "preset": s.preset}
+    )
+    assert pr.read_arena(tmp_path) == dataclasses.replace(other, out=str(tmp_path))
+    assert rx.checkpoint_name(pr.read_arena(tmp_path)) == "best.pt"
 
 
 @pytest.fixture(scope="module")
