@@ -482,6 +482,10 @@ def main(argv: Sequence[str] | None = None) -> None:
 def run(args: argparse.Namespace) -> None:
     if not 1 <= args.seeds <= OPPONENT_SEED_BASE:
         raise ConfigError(f"--seeds must be in [1, {OPPONENT_SEED_BASE}], got {args.seeds}")
+    if args.episodes < 2:
+        raise ConfigError(
+            f"--episodes must be >= 2 (the tables report the spread over them), got {args.episodes}"
+        )
     arena = read_arena(Path(args.arena))
     changes = {
         k: getattr(args, k) for k in ("steps", "select_every") if getattr(args, k) is not None

@@ -79,6 +79,8 @@ def test_race_seeds_are_disjoint_from_the_arenas_episodes(tmp_path: Path) -> Non
     assert min(pr.opponent_seeds(3)) == pr.OPPONENT_SEED_BASE
     with pytest.raises(SystemExit, match=r"--seeds must be in \[1, 100\]"):
         pr.main(["--arena", str(tmp_path), "--seeds", "101"])
+    with pytest.raises(SystemExit, match="--episodes must be >= 2"):
+        pr.main(["--arena", str(tmp_path), "--episodes", "1"])
 
 
 def test_the_win_rule() -> None:
