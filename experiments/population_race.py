@@ -128,7 +128,7 @@ OPPONENTS: dict[str, dict[str, float]] = {
 #: are 0, 1, ... below it, so an opponent never shares a learner's seed.
 OPPONENT_SEED_BASE = 100
 
-#: The race's seeds start this far after the arena's ``eval_seed``: past every kind of
+#: The race's seeds start this far after the arena's ``eval_seed``: past every split of
 #: the arena's episodes (:data:`experiments.robust_experiment.SEED_OFFSETS`).
 RACE_SEED_OFFSET = max(rx.SEED_OFFSETS.values()) + rx.SEED_RANGE_WIDTH
 

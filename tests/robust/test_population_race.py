@@ -69,8 +69,8 @@ def test_race_seeds_are_disjoint_from_the_arenas_episodes(tmp_path: Path) -> Non
         )  # fmt: skip
         race = set(pr.race_seeds(s, n_race))
         assert len(race) == n_race
-        for kind in rx.SEED_OFFSETS:
-            assert race.isdisjoint(rx.episode_seeds(s, kind)), kind
+        for split in rx.SEED_OFFSETS:
+            assert race.isdisjoint(rx.episode_seeds(s, split)), split
     with pytest.raises(ConfigError, match="--episodes must be in"):
         pr.race_seeds(s, width + 1)
     with pytest.raises(ConfigError, match="--episodes must be in"):
