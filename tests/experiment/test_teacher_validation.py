@@ -42,7 +42,11 @@ def laps(monkeypatch: pytest.MonkeyPatch) -> dict[int, float]:
     monkeypatch.setattr(
         tv,
         "eval_scalars",
-        lambda seed: {"laps_completed_pct": table.get(seed, 0.0), "crashes": 0.0},
+        lambda seed: {
+            "laps_completed_pct": table.get(seed, 0.0),
+            "crashes": 0.0,
+            "completion_pct": 50.0,
+        },
     )
     return table
 
@@ -59,7 +63,7 @@ def _train(cb: tv.TeacherValidation, learner: _Learner, total: int, per_report: 
 
 def _callback(checks: list[dict[str, Any]], tmp_path: Path) -> tv.TeacherValidation:
     return tv.TeacherValidation(
-        CONFIG, TABLE, checks, lambda: None, tmp_path / "v.pt", lambda s: None
+        CONFIG, TABLE, checks, lambda: None, tmp_path / "v.pt", tmp_path / "b.pt", lambda s: None
     )
 
 
@@ -73,7 +77,7 @@ def test_it_stops_at_the_second_pass_in_a_row_and_saves_that_policy(
     assert [c["step"] for c in checks] == [100, 200, 300, 400, 500]
     assert [c["seed"] for c in checks] == [500, 510, 520, 530, 540]  # starts of their own
     assert cb.passed_at == 500 and learner.global_step == 500
-    assert learner.saved == [(tmp_path / "v.pt", 500)]
+    assert (tmp_path / "v.pt", 500) in learner.saved
 
 
 def test_without_passes_it_trains_its_budget_and_validates_at_the_end(
@@ -83,7 +87,7 @@ def test_without_passes_it_trains_its_budget_and_validates_at_the_end(
     cb, learner = _callback(checks, tmp_path), _Learner(0)
     _train(cb, learner, total=250)
     assert [c["step"] for c in checks] == [100, 200, 250]
-    assert cb.passed_at is None and learner.saved == []
+    assert cb.passed_at is None and (tmp_path / "v.pt") not in {p for p, _ in learner.saved}
 
 
 def test_a_resume_drops_later_checks_and_makes_the_one_due_at_its_step(
@@ -92,13 +96,13 @@ def test_a_resume_drops_later_checks_and_makes_the_one_due_at_its_step(
     # Killed after the check at 300, resumed from the checkpoint at 200 (whose check
     # was recorded) and, separately, from one at 300 whose check was not.
     laps.update({510: 100.0, 520: 100.0})
-    checks = [{"step": 100, "seed": 500, "laps_completed_pct": 0.0, "crashes": 0.0},
-              {"step": 200, "seed": 510, "laps_completed_pct": 100.0, "crashes": 0.0},
-              {"step": 300, "seed": 520, "laps_completed_pct": 100.0, "crashes": 0.0}]  # fmt: skip
+    checks = [{"step": 100, "seed": 500, "laps_completed_pct": 0.0, "crashes": 0.0, "completion_pct": 50.0},
+              {"step": 200, "seed": 510, "laps_completed_pct": 100.0, "crashes": 0.0, "completion_pct": 50.0},
+              {"step": 300, "seed": 520, "laps_completed_pct": 100.0, "crashes": 0.0, "completion_pct": 100.0}]  # fmt: skip
     cb, learner = _callback(checks, tmp_path), _Learner(200)
     _train(cb, learner, total=1000)
     assert [c["step"] for c in checks] == [100, 200, 300]  # made again, alike
-    assert cb.passed_at == 300 and learner.saved == [(tmp_path / "v.pt", 300)]
+    assert cb.passed_at == 300 and (tmp_path / "v.pt", 300) in learner.saved
 
     resumed = checks[:2]
     cb, learner = _callback(resumed, tmp_path), _Learner(300)
@@ -110,8 +114,22 @@ def test_a_resume_drops_later_checks_and_makes_the_one_due_at_its_step(
 def test_a_resume_of_a_teacher_that_had_passed_stops_at_once(
     laps: dict[int, float], tmp_path: Path
 ) -> None:
-    passed = {"laps_completed_pct": 100.0, "crashes": 0.0}
+    passed = {"laps_completed_pct": 100.0, "crashes": 0.0, "completion_pct": 100.0}
     checks = [{"step": 100, "seed": 500, **passed}, {"step": 200, "seed": 510, **passed}]
     cb, learner = _callback(checks, tmp_path), _Learner(200)
     _train(cb, learner, total=1000)
     assert len(checks) == 2 and cb.passed_at == 200 and learner.global_step == 200
+
+
+def test_without_a_run_of_passes_the_best_validation_is_kept(
+    laps: dict[int, float], tmp_path: Path
+) -> None:
+    # Laps swing between checks and never pass twice in a row: 60, 90, 40, 90, 20.
+    laps.update({500: 60.0, 510: 90.0, 520: 40.0, 530: 90.0, 540: 20.0})
+    checks: list[dict[str, Any]] = []
+    cb, learner = _callback(checks, tmp_path), _Learner(0)
+    _train(cb, learner, total=500)
+    assert cb.passed_at is None
+    best = [step for path, step in learner.saved if path == tmp_path / "b.pt"]
+    assert best == [100, 200, 400]  # each new best; a tie goes to the later policy
+    assert cb.best_step == 400

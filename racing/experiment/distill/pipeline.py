@@ -19,8 +19,9 @@ The teacher trains in one session, validated as it goes
 steps its policy drives ``teacher.check_episodes`` random-start episodes of their own,
 and once ``teacher.check_times`` validations in a row lap at least
 ``teacher.check_laps_pct`` percent with at most ``teacher.check_crashes`` crashes (and,
-racing bots, win at least ``teacher.check_wins_pct`` percent) the teacher stops (else at its budget): a teacher that laps at 90,000 steps is not trained
-to 240,000. The validations' seeds never meet the final evaluation's, so the episodes
+racing bots, win at least ``teacher.check_wins_pct`` percent) the teacher stops (else
+at its budget, and its best validated policy is distilled): a teacher that laps at
+90,000 steps is not trained to 240,000. The validations' seeds never meet the final evaluation's, so the episodes
 that chose when to stop do not score the result.
 
 Resume (``race train --resume --out RUN``, after Ctrl-C or kill -9): a finished phase
@@ -297,7 +298,8 @@ def _train_teacher(
         return summary.signum
     checks: list[dict[str, Any]] = rec.setdefault("checks", [])
     validated = RunPaths(t_dir).checkpoint.with_name("validated.pt")
-    validation = TeacherValidation(t_config, table, checks, state.save, validated, say)
+    best = RunPaths(t_dir).checkpoint.with_name("best_validated.pt")
+    validation = TeacherValidation(t_config, table, checks, state.save, validated, best, say)
     say(f"training the teacher, validated every {int(table['check_every']):,} of at most "
         f"{budget:,} steps")  # fmt: skip
     summary = train_run(t_config, t_dir, resume=resume, progress=progress, say=say,
@@ -306,6 +308,9 @@ def _train_teacher(
         return summary.signum
     if validation.passed_at is not None:
         rec.update(checkpoint=str(validated), steps=validation.passed_at, stopped_early=True)
+    elif validation.best_step is not None and best.is_file():
+        rec.update(checkpoint=str(best), steps=summary.global_step, stopped_early=False,
+                   best_validation_step=validation.best_step)  # fmt: skip
     else:
         rec.update(checkpoint=str(teacher_checkpoint(t_dir)[1]), steps=summary.global_step,
                    stopped_early=False)  # fmt: skip

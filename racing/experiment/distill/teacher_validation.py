@@ -4,7 +4,11 @@ Every ``teacher.check_every`` steps the teacher being trained drives
 ``teacher.check_episodes`` random-start episodes (validation ``k`` from episode seed
 ``teacher.check_seed + k * teacher.check_episodes``); once ``teacher.check_times``
 validations in a row pass (:func:`validation_passed`), its policy at that step is
-saved as ``validated.pt`` and training stops. The validations run inside the
+saved as ``validated.pt`` and training stops. Until then the policy of the best
+validation so far (:func:`validation_rank`) is kept as ``best_validated.pt``: a
+teacher whose validations never pass twice in a row (PPO's policy swings between
+checks) is distilled from its best validated policy, chosen on 20 starts of its own
+each, not on the few episodes of the run's periodic evaluation. The validations run inside the
 teacher's one training session, on the live policy, so the envs, the learner and the
 evaluation env are built once, not once per validation.
 
@@ -45,14 +49,26 @@ def validation_passed(scalars: Mapping[str, Any], table: Mapping[str, Any]) -> b
     return laps_ok and wins_ok and float(scalars["crashes"]) <= int(table["check_crashes"])
 
 
+def validation_rank(scalars: Mapping[str, Any]) -> tuple[float, float, float, float]:
+    """How good a validation is (higher is better): wins (racing bots), laps, fewest
+    crashes, completion."""
+    return (
+        float(scalars.get("win_rate_pct") or 0.0),
+        float(scalars["laps_completed_pct"]),
+        -float(scalars["crashes"]),
+        float(scalars["completion_pct"]),
+    )
+
+
 class TeacherValidation(Callback):
     """Validates the teacher every ``table["check_every"]`` steps and at its budget;
     stops training once ``check_times`` validations in a row pass.
 
     ``checks``: the list of checks so far (kept in the pipeline's state, appended to
     here); ``save_state`` writes that state; ``validated``: where the passing policy
-    is saved. After training, :attr:`passed_at` is the step of the validated policy
-    (None: no run of passes, the budget was spent)."""
+    is saved, ``best``: where the best validated policy is. After training,
+    :attr:`passed_at` is the step of the validated policy (None: no run of passes, the
+    budget was spent) and :attr:`best_step` that of the best validated one."""
 
     def __init__(
         self,
@@ -61,6 +77,7 @@ class TeacherValidation(Callback):
         checks: list[dict[str, Any]],
         save_state: Callable[[], None],
         validated: Path,
+        best: Path,
         say: Callable[[str], None],
     ) -> None:
         self.config = {**t_config, "eval": {**t_config["eval"], "random_start": True}}
@@ -70,6 +87,7 @@ class TeacherValidation(Callback):
         self.checks = checks
         self.save_state = save_state
         self.validated = Path(validated)
+        self.best = Path(best)
         self.say = say
         self.passed_at: int | None = None
         self._saved_step: int | None = None
@@ -99,6 +117,14 @@ class TeacherValidation(Callback):
             self._env.close()
             self._env = None
 
+    @property
+    def best_step(self) -> int | None:
+        """The step of the best validation so far (the later one of a tie)."""
+        if not self.checks:
+            return None
+        ranked = max(enumerate(self.checks), key=lambda ic: (validation_rank(ic[1]), ic[0]))
+        return int(ranked[1]["step"])
+
     def _streak(self) -> int:
         """Passes in a row at the end of the checks so far (at most ``check_times``)."""
         n = 0
@@ -122,6 +148,8 @@ class TeacherValidation(Callback):
             # Saved before the check is recorded: a recorded run of passes always has
             # its policy on disk.
             self._save(ctx)
+        if not self.checks or validation_rank(scalars) >= max(map(validation_rank, self.checks)):
+            ctx.learner.save(self.best)  # a tie goes to the later, more trained policy
         self.checks.append({"step": ctx.step, "seed": seed, **scalars})
         self.save_state()
         wins = f", wins {scalars['win_rate_pct']:.0f}%" if "win_rate_pct" in scalars else ""
