@@ -127,6 +127,7 @@ EPSILON = 0.3
 TOL = 0.06
 
 
+@pytest.mark.slow
 def test_m3ddpg_and_maddpg_settle_at_their_closed_forms() -> None:
     env = BilinearGame()
     nash, minimax = env.nash(), env.minimax(EPSILON)

@@ -127,6 +127,7 @@ def _random_ball_markov_game(rng: np.random.Generator) -> MarkovGame:
     return MarkovGame(p, rewards, float(rng.uniform(0.5, 0.9)), reward_sets=sets)
 
 
+@pytest.mark.slow
 def test_robust_value_iteration_on_random_ball_markov_games() -> None:
     # 40 random games over two seeds. Every stage game must be solved (an unsolved one
     # raises) and every converged solution certified. Sweeps of general-sum robust value

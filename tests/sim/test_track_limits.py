@@ -51,6 +51,7 @@ def test_half_widths_equal_the_all_pairs_search(name: str) -> None:
         np.testing.assert_array_equal(got, want)
 
 
+@pytest.mark.slow
 def test_a_200k_row_track_loads(tmp_path: Path) -> None:
     rows = 200_000
     path = tmp_path / "dense.npy"
