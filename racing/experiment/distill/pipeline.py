@@ -21,8 +21,8 @@ and once ``teacher.check_times`` validations in a row lap at least
 ``teacher.check_laps_pct`` percent with at most ``teacher.check_crashes`` crashes (and,
 racing bots, win at least ``teacher.check_wins_pct`` percent) the teacher stops (else
 at its budget, and its best validated policy is distilled): a teacher that laps at
-90,000 steps is not trained to 240,000. The validations' seeds never meet the final evaluation's, so the episodes
-that chose when to stop do not score the result.
+90,000 steps is not trained to 240,000. The validations' seeds never meet the final
+evaluation's, so the episodes that chose when to stop do not score the result.
 
 Resume (``race train --resume --out RUN``, after Ctrl-C or kill -9): a finished phase
 is kept; an interrupted teacher resumes from its last checkpoint (``race train
