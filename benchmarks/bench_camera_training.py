@@ -17,6 +17,8 @@ frames, 4 envs), timed in one process, one thread, the set-ups alternated over
   (``distill.fit_threads = 2``);
 * ``dagger_env_processes``: the same, the sub-envs also stepping in processes of
   their own (``train.env_processes = true``): both cores all the time;
+* ``dagger_fit_beside``: the same, fitting every 1,024 samples in a process of its
+  own while the next ones are gathered (``distill.fit_every = 1024``);
 * ``ppo_state_teacher``: the stage1_camera pipeline's teacher (state PPO, its preset
   stage1_camera_teacher), and ``ppo_state_teacher_env_processes`` the same with its
   sub-envs in processes of their own.
@@ -85,7 +87,9 @@ def time_ppo(case: str, steps: int) -> tuple[float, float, int]:
     return wall, cpu + children_cpu() - kids0, result.global_step
 
 
-def time_dagger(steps: int, fit_threads: int, processes: bool) -> tuple[float, float, int]:
+def time_dagger(
+    steps: int, fit_threads: int, processes: bool, fit_every: int = 0
+) -> tuple[float, float, int]:
     config = load_preset("stage1_camera_ppo")
     venv = make_distill_env(config, 2, [], processes=processes)
     try:
@@ -93,7 +97,9 @@ def time_dagger(steps: int, fit_threads: int, processes: bool) -> tuple[float, f
         teacher = PPO(state, venv.single_action_space, 4, PPOConfig())
         student = build_learner(LEARNERS["ppo"], config, venv)
         net = student.net
-        dcfg = DAggerConfig(iterations=1, steps_per_iteration=steps, fit_threads=fit_threads)
+        dcfg = DAggerConfig(
+            iterations=1, steps_per_iteration=steps, fit_threads=fit_threads, fit_every=fit_every
+        )
         reg = Regressor(
             net.mean_action, [*net.pi_encoder.parameters(), *net.pi_head.parameters()], dcfg
         )
@@ -120,7 +126,8 @@ def main() -> None:
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
     cases: tuple[str, ...] = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
-             "dagger_env_processes", "ppo_state_teacher", "ppo_state_teacher_env_processes")  # fmt: skip
+             "dagger_env_processes", "dagger_fit_beside", "ppo_state_teacher",
+             "ppo_state_teacher_env_processes")  # fmt: skip
     if args.only:
         unknown = sorted(set(args.only.split(",")) - set(cases))
         if unknown:
@@ -132,8 +139,11 @@ def main() -> None:
     for _ in range(args.repeats):
         for case in cases:
             if case.startswith("dagger"):
-                threads = 0 if case == "dagger" else 2
-                wall, cpu, n = time_dagger(args.steps, threads, case == "dagger_env_processes")
+                threads = 0 if case in ("dagger", "dagger_fit_beside") else 2
+                fit_every = 1024 if case == "dagger_fit_beside" else 0
+                wall, cpu, n = time_dagger(
+                    args.steps, threads, case == "dagger_env_processes", fit_every
+                )
             else:
                 wall, cpu, n = time_ppo(case, args.steps)
             walls[case].append(n / wall)

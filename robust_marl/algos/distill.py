@@ -41,6 +41,7 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
+from robust_marl.algos.distill_fitter import Rows, make_chunk_fit
 from robust_marl.common.nets import ActionScaler
 from robust_marl.errors import ConfigError
 
@@ -72,6 +73,13 @@ class DAggerConfig:
     #: the round's regression is where a second core pays (with the sub-envs in
     #: processes of their own, they sit idle while the student fits).
     fit_threads: int = 0
+    #: Samples between fits (0: one fit after each round's env steps). With
+    #: ``fit_every > 0`` each fit runs while the next ``fit_every`` samples are
+    #: gathered, in a process of its own (``fit_in_process``, where the platform can
+    #: fork; else in this one: the same student, without the second core), and the
+    #: student drives a chunk behind its data: :mod:`robust_marl.algos.distill_fitter`.
+    fit_every: int = 0
+    fit_in_process: bool = True
 
     def __post_init__(self) -> None:
         for name in ("iterations", "steps_per_iteration", "batch_size"):
@@ -81,6 +89,13 @@ class DAggerConfig:
             raise ConfigError("DAggerConfig: beta0 and beta_decay must lie in [0, 1]")
         if self.fit_threads < 0:
             raise ConfigError(f"DAggerConfig.fit_threads must be >= 0, got {self.fit_threads}")
+        if self.fit_every < 0:
+            raise ConfigError(f"DAggerConfig.fit_every must be >= 0, got {self.fit_every}")
+        if self.fit_every and self.fit_threads:
+            raise ConfigError(
+                "DAggerConfig: fit_every fits beside the env steps on one thread, fit_threads "
+                "sets the threads of a fit after each round: set one of them"
+            )
         if self.updates_per_sample <= 0 or self.lr <= 0:
             raise ConfigError("DAggerConfig: updates_per_sample and lr must be > 0")
 
@@ -247,9 +262,15 @@ class Regressor:
             torch.set_num_threads(before)
 
     def _fit(self, data: FrameDataset, updates: int) -> float:
-        losses = []
+        losses: list[float] = []
+        self.fit_rows(data, updates, len(data), losses)
+        return float(np.mean(losses)) if losses else float("nan")
+
+    def fit_rows(self, data: FrameDataset, updates: int, size: int, losses: list[float]) -> None:
+        """``updates`` Adam steps on minibatches of ``data``'s first ``size`` rows,
+        appending each step's loss to ``losses``."""
         for _ in range(updates):
-            rows = self.rng.integers(0, len(data), size=min(self.cfg.batch_size, len(data)))
+            rows = self.rng.integers(0, size, size=min(self.cfg.batch_size, size))
             obs = torch.as_tensor(data.observations(rows))
             target = torch.as_tensor(data.targets(rows))
             loss = regression_loss(self._forward(obs, data.streams(rows)), target)
@@ -259,7 +280,6 @@ class Regressor:
                 nn.utils.clip_grad_norm_(self.params, self.cfg.max_grad_norm)
             self.opt.step()
             losses.append(loss.item())
-        return float(np.mean(losses)) if losses else float("nan")
 
     def predict(
         self, obs: NDArray[np.uint8], streams: NDArray[np.int64] | None = None
@@ -329,40 +349,69 @@ def dagger(
     obs, info = env.reset(seed=int(rng.integers(2**31 - 1)))
     active = _active(info, num)
     steps = max(1, cfg.steps_per_iteration // num)
-    for it in range(cfg.iterations):
-        t0 = time.perf_counter()
-        beta = cfg.beta(it)
-        taught = samples = 0
-        gaps = []
-        for _ in range(steps):
-            labels = np.clip(np.asarray(teacher(obs), dtype=np.float32), -1.0, 1.0)
-            own = regressor.predict(obs[student_key], everyone)
-            live = np.flatnonzero(active)
-            data.add(obs[student_key][live], labels[live], live)
-            gaps.append(float(np.mean(np.abs(own[live] - labels[live]))) if len(live) else 0.0)
-            use_teacher = rng.random(num) < beta
-            taught += int(use_teacher[live].sum())
-            samples += len(live)
-            act = np.where(use_teacher[:, None], labels, own)
-            obs, _, _, _, info = env.step(scaler.to_env(act))
-            active = _active(info, num)
-        updates = max(1, round(cfg.updates_per_sample * samples / cfg.batch_size))
-        loss = regressor.fit(data, updates) if len(data) else float("nan")
-        if on_round is not None:
-            on_round(
-                RoundReport(
-                    iteration=it,
-                    beta=beta,
-                    env_steps=steps * num,
-                    samples=samples,
-                    dataset_size=len(data),
-                    dataset_bytes=data.nbytes,
-                    loss=loss,
-                    teacher_share=taught / max(samples, 1),
-                    disagreement=float(np.mean(gaps)),
-                    seconds=time.perf_counter() - t0,
+
+    def updates_for(n: int) -> int:
+        return max(1, round(cfg.updates_per_sample * n / cfg.batch_size))
+
+    beside = make_chunk_fit(regressor, data, cfg.fit_in_process) if cfg.fit_every else None
+    chunk: list[Rows] = []  # rows gathered since the last chunk went to be fitted
+    unfitted = 0
+    try:
+        for it in range(cfg.iterations):
+            t0 = time.perf_counter()
+            beta = cfg.beta(it)
+            taught = samples = 0
+            gaps = []
+            losses: list[float] = []
+            for _ in range(steps):
+                labels = np.clip(np.asarray(teacher(obs), dtype=np.float32), -1.0, 1.0)
+                own = regressor.predict(obs[student_key], everyone)
+                live = np.flatnonzero(active)
+                rows = (obs[student_key][live], labels[live], live)
+                data.add(*rows)
+                gaps.append(float(np.mean(np.abs(own[live] - labels[live]))) if len(live) else 0.0)
+                use_teacher = rng.random(num) < beta
+                taught += int(use_teacher[live].sum())
+                samples += len(live)
+                act = np.where(use_teacher[:, None], labels, own)
+                obs, _, _, _, info = env.step(scaler.to_env(act))
+                active = _active(info, num)
+                if beside is not None:
+                    chunk.append(rows)
+                    unfitted += len(live)
+                    if unfitted >= cfg.fit_every:
+                        losses += beside.collect()  # the student takes the last chunk's fit
+                        beside.submit(chunk, updates_for(unfitted))
+                        chunk, unfitted = [], 0
+            if beside is not None:
+                # The round's last rows are fitted before it ends: its report (and an
+                # evaluation after it) sees the student fitted to everything gathered.
+                losses += beside.collect()
+                if unfitted and len(data):
+                    beside.submit(chunk, updates_for(unfitted))
+                    losses += beside.collect()
+                chunk, unfitted = [], 0
+                loss = float(np.mean(losses)) if losses else float("nan")
+            else:
+                loss = regressor.fit(data, updates_for(samples)) if len(data) else float("nan")
+            if on_round is not None:
+                on_round(
+                    RoundReport(
+                        iteration=it,
+                        beta=beta,
+                        env_steps=steps * num,
+                        samples=samples,
+                        dataset_size=len(data),
+                        dataset_bytes=data.nbytes,
+                        loss=loss,
+                        teacher_share=taught / max(samples, 1),
+                        disagreement=float(np.mean(gaps)),
+                        seconds=time.perf_counter() - t0,
+                    )
                 )
-            )
+    finally:
+        if beside is not None:
+            beside.close()
     return data
 
 

@@ -23,6 +23,8 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
     updates_per_sample = 16.0
     batch_size = 128
     fit_threads = 0                   # torch threads of the fitting (0: the process's)
+    fit_every = 0                     # fit every N samples beside the env steps, in a
+                                      # process of its own (0: after each round's steps)
 
 The validation seed must differ from ``eval.seed``: the pipeline's final
 evaluation then scores episodes that chose nothing.
@@ -57,6 +59,7 @@ DISTILL_DEFAULTS: dict[str, Any] = {
     "batch_size": 128,
     "lr": 1e-3,
     "fit_threads": 0,
+    "fit_every": 0,
 }
 _POS = Bounded(Scalar(int), 1)
 _UNIT = Bounded(Scalar(float), 0.0, 1.0)
@@ -85,6 +88,7 @@ DISTILL_SCHEMA = Table(
         "batch_size": _POS,
         "lr": Bounded(Scalar(float), 0.0, 1.0, low_open=True),
         "fit_threads": Bounded(Scalar(int), 0, 64),
+        "fit_every": Bounded(Scalar(int), 0),
     }
 )
 

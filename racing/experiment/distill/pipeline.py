@@ -114,6 +114,7 @@ def dagger_config(config: Mapping[str, Any]) -> DAggerConfig:
         lr=float(d["lr"]),
         seed=int(config["seed"]),
         fit_threads=int(d["fit_threads"]),
+        fit_every=int(d["fit_every"]),
     )
 
 
