@@ -258,3 +258,26 @@ def test_a_camera_view_teacher_with_another_camera_is_one_line() -> None:
     with pytest.raises(PresetError, match=r"env\.camera differs") as info:
         check_teacher(config)
     assert len(str(info.value).splitlines()) == 1
+
+
+def test_a_teacher_run_replaces_the_presets_teacher_training_settings() -> None:
+    """stage2_camera sets teacher.total_steps for the teacher it trains; `--teacher RUN`
+    reuses a trained one, so those settings go (before, the preset itself was refused),
+    and the same settings given beside --teacher are one line."""
+    from racing.experiment.cli.train import reuse_teacher
+
+    config = load_preset("stage2_camera", reuse_teacher("runs/t", []))
+    assert config["teacher"]["run"] == "runs/t" and config["teacher"]["preset"] == ""
+    assert config["teacher"]["total_steps"] == 0 and config["teacher"]["set"] == []
+    with pytest.raises(PresetError, match="reuses a trained one") as info:
+        reuse_teacher("runs/t", ["teacher.total_steps=100"])
+    assert len(str(info.value).splitlines()) == 1
+
+
+def test_distill_fit_every_reaches_dagger_and_a_negative_one_is_one_line() -> None:
+    from racing.experiment.distill.pipeline import dagger_config
+
+    assert dagger_config(load_preset("stage1_camera")).fit_every == 1024
+    assert dagger_config(load_preset("stage1_camera", ["distill.fit_every=0"])).fit_every == 0
+    with pytest.raises(PresetError, match=r"distill\.fit_every must be >= 0"):
+        load_preset("stage1_camera", ["distill.fit_every=-1"])

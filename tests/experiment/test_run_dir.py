@@ -34,6 +34,20 @@ def test_init_from_and_the_teacher_pick_the_best_evaluated_checkpoint_else_the_l
     assert warm_start_checkpoint(loose) == loose
 
 
+def test_a_pipeline_teacher_run_stands_for_the_teacher_its_validations_chose(
+    tmp_path: Path,
+) -> None:
+    """`--teacher RUN/teacher` reuses the policy a pipeline distilled, not the best of
+    its few-episode periodic evaluations."""
+    passed = _run(tmp_path / "p", "last.pt", "best.pt", "best_validated.pt", "validated.pt")
+    never = _run(tmp_path / "n", "last.pt", "best.pt", "best_validated.pt")
+    assert teacher_checkpoint(passed)[1] == passed / "checkpoints" / "validated.pt"
+    assert teacher_checkpoint(never)[1] == never / "checkpoints" / "best_validated.pt"
+    assert teacher_checkpoint(passed)[0] == passed / "config.toml"
+    # --init-from keeps the run's best evaluated checkpoint.
+    assert warm_start_checkpoint(passed) == passed / "checkpoints" / "best.pt"
+
+
 def test_find_run_says_what_a_run_lacks(tmp_path: Path) -> None:
     run = _run(tmp_path / "r", "last.pt")
     with pytest.raises(PresetError, match="no evaluated checkpoint"):

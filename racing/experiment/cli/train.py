@@ -16,6 +16,24 @@ config, metrics.csv, periodic checkpoints and evaluations, and a learning curve.
 Ctrl-C or SIGTERM saves a checkpoint and stops; --resume continues."""
 
 
+def reuse_teacher(teacher: str, overrides: list[str]) -> list[str]:
+    """The ``--set`` lines of ``--teacher RUN``: the run as the preset's teacher, and the
+    preset's settings for training one (``teacher.total_steps``, ``teacher.set``)
+    dropped, since a run is used as it is; the same settings given on the command line
+    beside ``--teacher`` are one line, as they would train nothing."""
+    from racing.experiment.config.presets import PresetError
+
+    for line in overrides:
+        key = line.split("=", 1)[0].strip()
+        if key in ("teacher.preset", "teacher.total_steps", "teacher.set"):
+            raise PresetError(
+                f"--set {key} trains a teacher, and --teacher {teacher} reuses a trained one: "
+                "give one of them"
+            )
+    return [f"teacher.run={json.dumps(teacher)}", 'teacher.preset=""', "teacher.total_steps=0",
+            "teacher.set=[]"]  # fmt: skip
+
+
 def add_parser(sub: SubParsers, examples: str) -> None:
     """The sub-command's arguments."""
     t = add_command(sub, "train", HELP, DESCRIPTION, epilog=examples)
@@ -41,8 +59,9 @@ def add_parser(sub: SubParsers, examples: str) -> None:
     t.add_argument(
         "--teacher",
         metavar="RUN",
-        help="a camera preset: distil this trained state-teacher run (its best evaluated "
-        "checkpoint) instead of training the preset's [teacher]",
+        help="a camera preset: distil this trained state-teacher run (the policy its "
+        "validations chose, else its best evaluated checkpoint) instead of training the "
+        "preset's [teacher]",
     )
     t.add_argument(
         "--init-from",
@@ -129,8 +148,7 @@ def run(args: argparse.Namespace) -> int:
         elif args.preset is None:
             raise PresetError("race train needs --preset NAME|PATH (see `race presets`)")
         else:
-            teacher = [f"teacher.run={json.dumps(args.teacher)}", 'teacher.preset=""']
-            extra = teacher if args.teacher else []
+            extra = reuse_teacher(args.teacher, args.overrides) if args.teacher else []
             config = load_preset(args.preset, [*args.overrides, *extra], args.seed)
         if args.out is None:
             args.out = Path("runs") / config["name"]

@@ -62,9 +62,18 @@ class DistillSummary:
 
 
 def teacher_checkpoint(path: str | Path) -> tuple[Path, Path]:
-    """(config, checkpoint) of a teacher: a run's best evaluated checkpoint if it has
-    one (else its last), or the checkpoint file given."""
-    return best_or_last(path)
+    """(config, checkpoint) of a teacher: the checkpoint file given; or, of a run
+    directory, the policy a camera pipeline's validations chose (``validated.pt``, the
+    one that passed them, else ``best_validated.pt``, the best of them), else the run's
+    best evaluated checkpoint (a few episodes each), else its last. So ``--teacher
+    RUN/teacher`` reuses the very teacher that RUN's student was distilled from."""
+    config, checkpoint = best_or_last(path)
+    if Path(path).is_dir():
+        for name in ("validated.pt", "best_validated.pt"):
+            chosen = RunPaths(Path(path)).checkpoint.with_name(name)
+            if chosen.is_file():
+                return config, chosen
+    return config, checkpoint
 
 
 def student_config(teacher: Mapping[str, Any], preset: str | None, overrides: list[str],
