@@ -91,7 +91,12 @@ class InlineFit:
         """Nothing to close in this process."""
 
 
-def _serve(pipe: Connection, regressor: Regressor, data: FrameDataset) -> None:
+def _serve(
+    pipe: Connection, parent_end: Connection, regressor: Regressor, data: FrameDataset
+) -> None:
+    # The fork's copy of the parent's end, closed: when the parent dies (kill -9 too)
+    # this process's next read ends it.
+    parent_end.close()
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops and closes it
     torch.set_num_threads(1)
     try:
@@ -129,7 +134,10 @@ class ProcessFit:
         ctx = multiprocessing.get_context("fork")
         self._pipe, child = ctx.Pipe()
         self._process = ctx.Process(
-            target=_serve, args=(child, regressor, data), name="dagger-fit", daemon=True
+            target=_serve,
+            args=(child, self._pipe, regressor, data),
+            name="dagger-fit",
+            daemon=True,
         )
         self._process.start()
         child.close()

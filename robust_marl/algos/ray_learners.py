@@ -52,6 +52,7 @@ import torch
 
 from robust_marl.algos.maddpg import MADDPG
 from robust_marl.algos.ppo import PPO, PPOConfig
+from robust_marl.common.process_pool import ProcessPool
 from robust_marl.common.ray_rollouts import Stopwatch, WorkerPool, was_restarted
 from robust_marl.common.training import StepReport
 from robust_marl.errors import ConfigError
@@ -164,11 +165,25 @@ def _ppo_worker(
     return PPOWorker(make_envs, first, count, obs_space, action_space, config)
 
 
+def make_pool(
+    factory: Callable[[int], Any],
+    workers: int,
+    cpus_per_worker: float,
+    max_restarts: int,
+    local: bool,
+) -> WorkerPool | ProcessPool:
+    """Ray actors, or with ``local`` forked processes on this machine (no cluster,
+    no restarts: :class:`~robust_marl.common.process_pool.ProcessPool`)."""
+    if local:
+        return ProcessPool(factory, workers, threads=max(1, round(cpus_per_worker)))
+    return WorkerPool(factory, workers, cpus_per_worker, max_restarts)
+
+
 class _Wrapper:
     """Shared by both wrappers: the Learner protocol, everything else the learner's."""
 
     learner: Any
-    pool: WorkerPool
+    pool: WorkerPool | ProcessPool
 
     @property
     def global_step(self) -> int:
@@ -200,6 +215,7 @@ class RayPPO(_Wrapper):
         workers: actors; each gets ``num_envs // workers`` envs (or one more).
         sink: where the workers' episode records go (``records`` of ``make_envs``).
         cpus_per_worker, max_restarts: see :class:`WorkerPool`.
+        local: forked processes on this machine instead of Ray actors (:func:`make_pool`).
     """
 
     def __init__(
@@ -210,6 +226,7 @@ class RayPPO(_Wrapper):
         sink: list[dict[str, float]] | None = None,
         cpus_per_worker: float = 1.0,
         max_restarts: int = 3,
+        local: bool = False,
     ) -> None:
         self.learner = learner
         self.blocks = split_envs(learner.num_envs, workers)
@@ -221,7 +238,7 @@ class RayPPO(_Wrapper):
             learner.action_space,
             learner.config,
         )
-        self.pool = WorkerPool(factory, workers, cpus_per_worker, max_restarts)
+        self.pool = make_pool(factory, workers, cpus_per_worker, max_restarts, local)
         self.sink = sink
         self.restarts = 0
         self.timing = Stopwatch()
@@ -361,7 +378,7 @@ class RayOffPolicy(_Wrapper):
         workers: actors, one env each.
         chunk: joint env steps per worker call.
         push_every: updates between two weight pushes to the workers.
-        sink, cpus_per_worker, max_restarts: as for :class:`RayPPO`.
+        sink, cpus_per_worker, max_restarts, local: as for :class:`RayPPO`.
     """
 
     def __init__(
@@ -374,6 +391,7 @@ class RayOffPolicy(_Wrapper):
         sink: list[dict[str, float]] | None = None,
         cpus_per_worker: float = 1.0,
         max_restarts: int = 3,
+        local: bool = False,
     ) -> None:
         if chunk < 1 or push_every < 1:
             raise ConfigError(f"ray: chunk and push_every must be >= 1, got {chunk}, {push_every}")
@@ -381,7 +399,7 @@ class RayOffPolicy(_Wrapper):
         self.chunk = chunk
         self.push_every = push_every
         factory = functools.partial(_off_policy_worker, make_env, type(learner), learner.config)
-        self.pool = WorkerPool(factory, workers, cpus_per_worker, max_restarts)
+        self.pool = make_pool(factory, workers, cpus_per_worker, max_restarts, local)
         self.sink = sink
         self.restarts = 0
         self.timing = Stopwatch()

@@ -97,8 +97,11 @@ def cluster_cpus() -> float:
 
 
 def was_restarted() -> bool:
-    """Inside an actor: whether Ray restarted it after its process died."""
-    ray = import_ray()
+    """Inside an actor: whether Ray restarted it after its process died (False outside
+    Ray, as in a :class:`~robust_marl.common.process_pool.ProcessPool` worker)."""
+    ray = sys.modules.get("ray")
+    if ray is None or not ray.is_initialized():
+        return False
     return bool(ray.get_runtime_context().was_current_actor_reconstructed)
 
 

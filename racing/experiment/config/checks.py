@@ -243,15 +243,39 @@ MAX_HIDDEN_LAYERS = 8
 MAX_HIDDEN_WIDTH = 4096
 
 
+#: Learners whose rollouts can run in worker processes (train.rollout_workers, --ray).
+ROLLOUT_WORKER_LEARNERS = ("ppo", "maddpg", "robust_maddpg")
+
+
 def check_run_values(config: Mapping[str, Any], blame: Blame) -> None:
     """Values that are well-typed but unusable: a ``name`` that would put the run
-    outside ``runs/`` (it names ``runs/<name>``), hidden-layer lists out of range."""
+    outside ``runs/`` (it names ``runs/<name>``), rollout workers a learner cannot use,
+    hidden-layer lists out of range."""
     name = str(config["name"])
     if not name or "/" in name or "\\" in name or name in (".", "..") or "\0" in name:
         raise PresetError(
             f"{blame('name')}: name = {name!r} must be a plain folder name (no path "
             "separators, not '.' or '..'): the run goes to runs/<name>"
         )
+    workers = int(config["train"].get("rollout_workers", 0))
+    if workers:
+        learner = str(config["learner"]["name"])
+        if learner not in ROLLOUT_WORKER_LEARNERS:
+            raise PresetError(
+                f"{blame('train.rollout_workers')}: learner {learner!r} has no rollout "
+                f"workers ({', '.join(ROLLOUT_WORKER_LEARNERS)} have); set it to 0"
+            )
+        if config["train"].get("env_processes"):
+            raise PresetError(
+                f"{blame('train.rollout_workers')}: train.rollout_workers and "
+                "train.env_processes both put the envs in other processes: set one"
+            )
+        num_envs = int(config["learner"].get("num_envs", 1))
+        if learner == "ppo" and workers > num_envs:
+            raise PresetError(
+                f"{blame('train.rollout_workers')}: PPO splits learner.num_envs = {num_envs} "
+                f"envs over the workers; {workers} is more (at most {num_envs})"
+            )
     for key, value in config["learner"].items():
         if key != "hidden" and not key.endswith("_hidden"):
             continue

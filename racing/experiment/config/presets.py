@@ -122,6 +122,10 @@ DEFAULTS: dict[str, Any] = {
         # true: each of the learner's envs steps in a process of its own (both cores
         # step envs during a rollout; a single-car learner's envs only).
         "env_processes": False,
+        # N > 0: the rollouts run in N forked worker processes, one message per
+        # rollout (PPO: learner.num_envs split over them; MADDPG: chunks); Ray's
+        # rollout workers on this machine without Ray (ppo, maddpg, robust_maddpg).
+        "rollout_workers": 0,
     },
     "eval": {"episodes": 3, "seed": 10_000, "max_steps": 2000, "random_start": False},
 }
@@ -167,6 +171,7 @@ TRAIN_SCHEMA = Table(
         "eval_episodes": _POSITIVE,
         "eval_random_start": Scalar(bool),
         "env_processes": Scalar(bool),
+        "rollout_workers": Bounded(Scalar(int), 0, 256),
     }
 )
 EVAL_SCHEMA = Table(

@@ -10,6 +10,7 @@ checkout installed). Ray is imported only when a run asks for it.
 from __future__ import annotations
 
 import functools
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -36,6 +37,8 @@ class RaySettings:
     chunk: int = 64
     push_every: int = 1
     max_restarts: int = 3
+    #: Forked processes on this machine, no cluster (``train.rollout_workers``).
+    local: bool = False
 
 
 def _vector_envs(
@@ -85,7 +88,8 @@ def ray_learner(
             f"--ray: learner {name!r} has no Ray rollout workers yet "
             "(ppo, maddpg and robust_maddpg have); train it without --ray"
         )
-    cpus = max(1, int(cluster_cpus() // settings.cpus_per_worker))
+    have = float(os.cpu_count() or 1) if settings.local else cluster_cpus()
+    cpus = max(1, int(have // settings.cpus_per_worker))
     cfg = dict(config)
     if isinstance(learner, MADDPG):
         workers = settings.workers or cpus
@@ -98,6 +102,7 @@ def ray_learner(
             sink=sink,
             cpus_per_worker=settings.cpus_per_worker,
             max_restarts=settings.max_restarts,
+            local=settings.local,
         )
     num_envs = int(config["learner"]["num_envs"])
     workers = settings.workers or min(cpus, num_envs)
@@ -113,11 +118,15 @@ def ray_learner(
         sink=sink,
         cpus_per_worker=settings.cpus_per_worker,
         max_restarts=settings.max_restarts,
+        local=settings.local,
     )
 
 
 def connect(settings: RaySettings) -> bool:
-    """Start or join the cluster; True if this process started it (and must stop it)."""
+    """Start or join the cluster; True if this process started it (and must stop it).
+    Local workers need none."""
+    if settings.local:
+        return False
     from robust_marl.common.ray_rollouts import start_ray
 
     return start_ray(settings.address)

@@ -267,6 +267,24 @@ RUN_ENTRIES = ("config.toml", "metrics.csv", "learning_curve.png", "run.json",
                "checkpoints", "eval", "tensorboard")  # fmt: skip
 
 
+#: Lock descriptors this process holds: a forked child (a rollout worker, the DAgger
+#: fitter, a sub-env process) closes its copies at once, so the lock is the parent's
+#: alone and ends with the parent, not with its slowest child.
+_HELD_LOCKS: set[int] = set()
+
+
+def _close_locks_in_child() -> None:
+    for fd in _HELD_LOCKS:
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD_LOCKS.clear()
+
+
+os.register_at_fork(after_in_child=_close_locks_in_child)
+
+
 class RunLock:
     """An exclusive lock on a run directory while a process writes it.
 
@@ -312,6 +330,7 @@ class RunLock:
                 f"(it holds {self.path}); wait for it to end or pick another {self.flag}"
             ) from exc
         self._fd = fd
+        _HELD_LOCKS.add(fd)
         return self
 
     def _remove_created(self) -> None:
@@ -332,6 +351,7 @@ class RunLock:
                     # Unlinked while still held, so no other process can lock it meanwhile.
                     self.path.unlink(missing_ok=True)
         finally:
+            _HELD_LOCKS.discard(self._fd)
             os.close(self._fd)
             self._fd = None
         self._remove_created()

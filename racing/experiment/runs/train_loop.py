@@ -101,6 +101,7 @@ def train_run(
 ) -> TrainSummary:
     """Train the learner of ``config`` into ``run_dir`` (see the module docstring);
     ``ray``: with its env steps on a Ray cluster (:mod:`racing.experiment.runs.ray_launch`);
+    without it, ``train.rollout_workers`` > 0 puts them in that many forked processes;
     ``callbacks``: more of them, after the run's own (its checkpoint is saved first), one
     of which may stop the run early (a stopped run is finished at the step it reached).
 
@@ -131,6 +132,11 @@ def train_run(
             check_warm_start_observation(init_from, config)
             load_checkpoint(warm)  # a missing or corrupt file fails here, before any work
         config_text = dump_toml(config)
+        workers = int(config["train"].get("rollout_workers", 0))
+        if ray is None and workers:
+            from racing.experiment.runs.ray_launch import RaySettings
+
+            ray = RaySettings(workers=workers, local=True)
         episodes: list[dict[str, float]] = []
         stopper = GracefulStop(discard=episodes)
         # From here a signal stops cleanly: before training nothing is kept (a start in
@@ -231,8 +237,12 @@ def _session(
 
             started_ray = connect(ray)
             learner = ray_learner(config, learner, ray, episodes)
-            nodes = len(set(learner.pool.nodes()))
-            say(f"ray: {len(learner.pool)} rollout workers on {nodes} node{'s' * (nodes > 1)}")
+            if ray.local:
+                say(f"{len(learner.pool)} rollout workers in processes of their own")
+            else:
+                nodes = len(set(learner.pool.nodes()))
+                say(f"ray: {len(learner.pool)} rollout workers on {nodes} "
+                    f"node{'s' * (nodes > 1)}")  # fmt: skip
         with RunStart(run, resume) as begun:
             write_text(run.config, config_text)
             if not resume:
