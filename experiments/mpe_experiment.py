@@ -38,6 +38,7 @@ agent 0 of one method with agent 1 of another).
     python -m experiments.mpe_experiment --scenario simple_spread --seeds 5 --steps 12000 --jobs 2
         [--out runs/mpe_simple_spread] [--arena-methods] [--cross-play]
         [--robust nature_lr=3e-5 --robust nature_target='"replay"']
+        [--nature-mode soft_min --robust nature_temperature=0.2]
 
 ``--robust KEY=VALUE`` (a TOML value) sets a field of the robust learner's
 :class:`~robust_marl.robust.config.RobustMADDPGConfig`, for trying remedies.
@@ -254,7 +255,8 @@ def main() -> None:
         choices=NATURE_MODES,
         default="network",
         help="the robust learner's nature: a network, the exact worst case of the term "
-        "critic, or each sample's own worst case (RobustMADDPGConfig.nature_mode)",
+        "critic, each sample's own worst case, or the term critic's softmax-weighted worst "
+        "case (RobustMADDPGConfig.nature_mode)",
     )
     p.add_argument(
         "--robust",
@@ -287,6 +289,7 @@ def main() -> None:
         RobustMADDPGConfig(
             **{**learner, **robust_overrides}, term_names=SCENARIOS[args.scenario],
             nominal_weights=MPE_NOMINAL[args.scenario], uncertainty=hull_spec(args.scenario),
+            nature_start=args.nature_start, nature_mode=args.nature_mode,
         )  # fmt: skip
     except (TypeError, ValueError) as exc:
         raise SystemExit(f"--robust: {exc}") from None

@@ -38,6 +38,7 @@ from experiments.mpe_experiment import ENV_KW, make_env, weight_sets
 from robust_marl.common.mpe_terms import MPETerms
 from robust_marl.robust.experiments import job_dir
 from robust_marl.robust.learner import RobustMADDPG
+from robust_marl.robust.weight_sets import HullWeightSet
 
 
 def record(
@@ -96,6 +97,9 @@ def diagnose(learner: RobustMADDPG, env: MPETerms, data: dict[str, Any]) -> dict
         if mode == "exact":  # the worst case of the term critic at these actions
             assert pred is not None
             w_nat = ws.worst_case(pred)[0]
+        elif mode == "soft_min":  # its softmax-weighted version
+            assert pred is not None and isinstance(ws, HullWeightSet)
+            w_nat = ws.soft_worst_case(pred, learner.config.nature_temperature)[0]
         elif mode == "per_sample":
             w_nat = w_exact
         charged = np.sum(w_nat * t, axis=1)

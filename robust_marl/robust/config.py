@@ -49,7 +49,14 @@ NATURE_STARTS = ("centre", "nominal")
 #: the lighter weighting that nature chose against another one. It is the
 #: per-step worst case the robust evaluation's "exact state-wise worst" charges
 #: a deterministic policy, so a learner on it optimises what that score measures.
-NATURE_MODES = ("network", "exact", "per_sample")
+#: ``"soft_min"``: no network; the entropy-regularised version of ``"exact"``. At
+#: every sample nature mixes the hull's vertices with weights ``softmax(-Q_v /
+#: nature_temperature)``, ``Q_v`` the term critic's value of vertex ``v`` at the
+#: current actions (:meth:`HullWeightSet.soft_worst_case`). It charges at most
+#: ``nature_temperature * log(K)`` per step more than the exact worst case and,
+#: where two vertices nearly tie, moves between them smoothly rather than in a jump
+#: (as a slow nature network does, but without its lag in time). Hulls only.
+NATURE_MODES = ("network", "exact", "per_sample", "soft_min")
 NOMINAL_START_MASS = 0.95
 
 
@@ -72,7 +79,11 @@ class RobustMADDPGConfig(MADDPGConfig):
     (:data:`NATURE_STARTS`: the set's centre, or its nominal weighting).
     ``nature_mode`` (:data:`NATURE_MODES`) is ``"network"`` (a nature
     network) or ``"exact"``: no network, each sample's weighting is the set's
-    exact worst case of the term critic at the current actions.
+    exact worst case of the term critic at the current actions; ``"soft_min"``
+    its softmax version at temperature ``nature_temperature`` (reward units per
+    step). ``nature_lr_final`` > 0 anneals a nature network's rate from
+    ``nature_lr`` to it over the first ``nature_lr_updates`` updates
+    (:func:`nature_lr_at`); 0 keeps it at ``nature_lr``.
     """
 
     term_names: tuple[str, ...] = ()
@@ -89,6 +100,9 @@ class RobustMADDPGConfig(MADDPGConfig):
     term_critic_hidden: tuple[int, ...] = (64, 64)
     nature_start: str = "centre"
     nature_mode: str = "network"
+    nature_lr_final: float = 0.0
+    nature_lr_updates: int = 0
+    nature_temperature: float = 0.2
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -107,11 +121,17 @@ class RobustMADDPGConfig(MADDPGConfig):
             raise ConfigError(
                 f"nature_mode must be one of {NATURE_MODES}, got {self.nature_mode!r}"
             )
-        if self.nature_mode == "exact" and self.nature_target != "current":
+        if self.nature_mode in ("exact", "soft_min") and self.nature_target != "current":
             raise ConfigError(
-                "nature_mode = 'exact' takes the worst weighting of the term critic at the "
+                f"nature_mode = {self.nature_mode!r} weights the term critic at the "
                 "current actions; it needs nature_target = 'current'"
             )
+        if not 0 < self.nature_temperature < np.inf:
+            raise ConfigError(
+                f"RobustMADDPGConfig.nature_temperature must be > 0 and finite, "
+                f"got {self.nature_temperature}"
+            )
+        self._check_nature_lr_schedule()
         if self.term_critic_lr < 0:
             raise ConfigError(f"term_critic_lr must be >= 0, got {self.term_critic_lr}")
         self.nominal_weights = {str(k): float(v) for k, v in self.nominal_weights.items()}
@@ -132,8 +152,34 @@ class RobustMADDPGConfig(MADDPGConfig):
         }
         for spec in (self.uncertainty, *self.agent_uncertainty.values()):
             ws = make_weight_set(spec, self.term_names, self.nominal_weights)  # validates
+            if self.nature_mode == "soft_min" and not isinstance(ws, HullWeightSet):
+                raise ConfigError(
+                    f"nature_mode = 'soft_min' mixes a hull's vertices; the set {spec} is a "
+                    f"{spec.get('shape')!r}, not a hull (use nature_mode = 'exact')"
+                )
             if self.nature_start == "nominal":
                 nominal_vertex(ws)  # a hull without the nominal vertex is refused here
+
+    def _check_nature_lr_schedule(self) -> None:
+        if not self.nature_lr_final >= 0:
+            raise ConfigError(
+                f"RobustMADDPGConfig.nature_lr_final must be >= 0 (0: no annealing), "
+                f"got {self.nature_lr_final}"
+            )
+        if self.nature_lr_updates < 0:
+            raise ConfigError(
+                f"RobustMADDPGConfig.nature_lr_updates must be >= 0, got {self.nature_lr_updates}"
+            )
+        if self.nature_lr_final > 0 and self.nature_lr_updates < 1:
+            raise ConfigError(
+                "RobustMADDPGConfig.nature_lr_final needs nature_lr_updates >= 1, the number "
+                "of updates over which the rate moves"
+            )
+        if self.nature_lr_final > 0 and self.nature_mode != "network":
+            raise ConfigError(
+                f"RobustMADDPGConfig.nature_lr_final anneals a nature network's rate; "
+                f"nature_mode = {self.nature_mode!r} has no network"
+            )
 
     @classmethod
     def current_fields(cls, d: Mapping[str, Any]) -> dict[str, Any]:
@@ -165,3 +211,20 @@ def nominal_vertex(ws: WeightSet) -> int | None:
             "(set include_nominal = true)"
         )
     return int(hits[0])
+
+
+def nature_lr_at(config: RobustMADDPGConfig, updates: int) -> float:
+    """The nature network's learning rate at update ``updates`` (0-based).
+
+    Without annealing (``nature_lr_final = 0``) it is ``nature_lr``. With it, the rate
+    moves geometrically, ``nature_lr * (nature_lr_final / nature_lr) ** (u / H)`` for
+    ``H = nature_lr_updates``, and stays at ``nature_lr_final`` from update ``H`` on.
+    Geometric, so that each factor of the rate lasts equally long: a linear ramp from
+    3e-5 to 3e-4 doubles the rate within the first 11% of ``H``, so the slow part would
+    be over almost at once. It depends on the update count alone, so a run resumed from
+    a checkpoint continues the schedule.
+    """
+    if config.nature_lr_final <= 0:
+        return config.nature_lr
+    frac = min(max(updates, 0), config.nature_lr_updates) / config.nature_lr_updates
+    return float(config.nature_lr * (config.nature_lr_final / config.nature_lr) ** frac)

@@ -72,10 +72,12 @@ from robust_marl.robust.config import NATURE_MODES as NATURE_MODES
 from robust_marl.robust.config import NATURE_STARTS as NATURE_STARTS
 from robust_marl.robust.config import NOMINAL_START_MASS as NOMINAL_START_MASS
 from robust_marl.robust.config import RobustMADDPGConfig as RobustMADDPGConfig
+from robust_marl.robust.config import nature_lr_at
 from robust_marl.robust.config import nominal_vertex as nominal_vertex
 from robust_marl.robust.nature import NATURE_OUT_SCALE, NatureNet
 from robust_marl.robust.weight_sets import (
     FloatArray,
+    HullWeightSet,
     WeightSet,
     weighted_sum,
 )
@@ -215,6 +217,13 @@ class RobustMADDPG(MADDPG):
                     self.current_terms(batch, agent).cpu().numpy()
                 )
                 w = torch.from_numpy(np.ascontiguousarray(worst)).to(self.device)
+            elif self.config.nature_mode == "soft_min" and agent in self.term_critics:
+                ws = self.weight_sets[agent]
+                assert isinstance(ws, HullWeightSet)  # the config admits hulls only
+                soft, _ = ws.soft_worst_case(
+                    self.current_terms(batch, agent).cpu().numpy(), self.config.nature_temperature
+                )
+                w = torch.from_numpy(np.ascontiguousarray(soft)).to(self.device)
             else:
                 w = self.nature_weights(batch, agent)
             return weighted_sum(w, batch.extras["terms"][agent]).float()
@@ -251,6 +260,8 @@ class RobustMADDPG(MADDPG):
             self._step(self.term_opts[agent], t_loss, self._params[f"term_critic/{agent}"])
             metrics[f"losses/term_critic/{agent}"] = float(t_loss.item())
         if self.config.nature_mode == "network" and self.updates % self.config.nature_every == 0:
+            for group in self.nature_opts[agent].param_groups:  # the annealed rate, if any
+                group["lr"] = nature_lr_at(self.config, self.updates)
             loss = self.nature_loss(batch, agent)
             self._step(self.nature_opts[agent], loss, self._params[f"nature/{agent}"])
             metrics[f"losses/nature/{agent}"] = float(loss.item())

@@ -200,6 +200,27 @@ class HullWeightSet(WeightSet):
         k = np.argmin(values, axis=-1)
         return self.vertices[k], np.take_along_axis(values, k[..., None], -1)[..., 0]
 
+    def soft_worst_case(
+        self, terms: ArrayLikeF, temperature: float
+    ) -> tuple[FloatArray, FloatArray]:
+        """The entropy-regularised worst case: vertex weights ``p = softmax(-v / tau)`` of
+        the vertex values ``v = vertices . t``, the weighting ``p @ vertices`` and the
+        value it charges, ``p . v``.
+
+        ``p`` minimises ``p . v + tau * sum(p log p)`` over the simplex, so it is a point
+        of the hull that charges at most ``tau * log(K)`` more than :meth:`worst_case`,
+        and it tends to the worst vertex as ``tau -> 0`` (to the centroid as ``tau ->
+        inf``). Unlike the exact worst case it moves smoothly with ``t``: where two
+        vertices nearly tie it mixes them instead of jumping from one to the other.
+        """
+        if not temperature > 0:
+            raise ConfigError(f"soft worst case: temperature must be > 0, got {temperature}")
+        values = self._terms(terms) @ self.vertices.T  # (..., K)
+        z = -(values - values.min(axis=-1, keepdims=True)) / temperature  # max 0: no overflow
+        p = np.exp(z)
+        p /= p.sum(axis=-1, keepdims=True)
+        return p @ self.vertices, np.sum(p * values, axis=-1)
+
     def contains(self, w: ArrayLikeF, atol: float = 1e-9) -> bool:
         # Feasibility LP: lambda >= 0, sum lambda = 1, vertices^T lambda = w (within atol).
         """Whether ``w`` is a convex combination of the vertices (feasibility LP, ``atol``)."""

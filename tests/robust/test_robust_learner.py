@@ -13,6 +13,7 @@ import torch
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.checkpoint import load_checkpoint, save_checkpoint
 from robust_marl.common.training import CheckpointCallback, train
+from robust_marl.robust.config import nature_lr_at
 from robust_marl.robust.learner import RobustMADDPG, RobustMADDPGConfig
 
 from .games import (
@@ -378,3 +379,78 @@ def test_a_checkpoint_from_before_a_config_field_loads_with_its_default(tmp_path
     exact = RobustMADDPG.from_env(env, robust_cfg(learning_starts=20, nature_mode="exact"))
     with pytest.raises(ValueError, match="config mismatch at nature_mode"):
         exact.load(path)
+
+
+def test_a_soft_min_nature_mixes_the_vertices_by_the_softmax_of_the_term_critic() -> None:
+    env = TwoWeightingGame(offset_range=0.5)
+    tau = 0.3
+    learner = RobustMADDPG.from_env(
+        env, robust_cfg(nature_mode="soft_min", nature_temperature=tau, learning_starts=50,
+                        buffer_size=300),
+    )  # fmt: skip
+    before = all_params(learner)
+    train(learner, env, 200)
+    after = all_params(learner)
+    assert torch.equal(after["nature/agent_0"], before["nature/agent_0"])  # no network learns
+    assert not torch.equal(after["term_critic/agent_0"], before["term_critic/agent_0"])
+    batch = learner.sample_batch(64)
+    for agent in learner.learning:
+        q = learner.current_terms(batch, agent).numpy() @ learner.weight_sets[agent].vertices.T
+        # HULL's vertices are A = (1, 0) and B = (0, 1): p_A = sigmoid((Q_B - Q_A) / tau).
+        p_a = 1 / (1 + np.exp(-(q[:, 1] - q[:, 0]) / tau))
+        stored = batch.extras["terms"][agent].numpy()
+        expected = p_a * stored[:, 0] + (1 - p_a) * stored[:, 1]
+        got = learner.reward_for(batch, agent).numpy()
+        assert np.allclose(got, expected.astype(np.float32), atol=1e-6)
+        assert p_a.max() < 0.999 and np.ptp(p_a) > 0.1  # mixed, and by the sample's state
+    # tau -> 0 is the exact nature, sample for sample.
+    learner.config.nature_temperature = 1e-12
+    exact = dataclasses.replace(learner.config, nature_mode="exact")
+    twin = RobustMADDPG.from_env(env, exact)
+    for agent in learner.learning:
+        twin.term_critics[agent].load_state_dict(learner.term_critics[agent].state_dict())
+        for a in learner.agents:
+            twin.actors[a].load_state_dict(learner.actors[a].state_dict())
+        assert np.array_equal(
+            learner.reward_for(batch, agent).numpy(), twin.reward_for(batch, agent).numpy()
+        )
+    with pytest.raises(ValueError, match="'soft_min' nature has no network"):
+        learner.nature_point("agent_0", [env.state()])
+    with pytest.raises(ValueError, match="needs nature_target = 'current'"):
+        robust_cfg(nature_mode="soft_min", nature_target="replay")
+    with pytest.raises(ValueError, match="nature_temperature must be > 0"):
+        robust_cfg(nature_mode="soft_min", nature_temperature=0.0)
+    with pytest.raises(ValueError, match="not a hull"):
+        robust_cfg(nature_mode="soft_min", uncertainty={"shape": "box", "radii": 0.1})
+
+
+def test_an_annealed_nature_rate_moves_geometrically_and_holds() -> None:
+    cfg = robust_cfg(nature_lr=1e-4, nature_lr_final=1e-2, nature_lr_updates=100)
+    assert nature_lr_at(cfg, 0) == pytest.approx(1e-4)
+    assert nature_lr_at(cfg, 50) == pytest.approx(1e-3)  # half way: the geometric mean
+    assert nature_lr_at(cfg, 25) == pytest.approx(10**-3.5)
+    assert nature_lr_at(cfg, 100) == nature_lr_at(cfg, 10_000) == pytest.approx(1e-2)
+    assert nature_lr_at(robust_cfg(nature_lr=1e-4), 500) == 1e-4  # no annealing
+    # The learner sets it before each nature step: with SGD (step = lr * gradient) a run
+    # annealed from lr to lr is bit for bit the plain run, and a real schedule differs.
+    kw: dict[str, Any] = dict(learning_starts=50, nature_optimizer="sgd", nature_lr=0.05)
+    runs = {}
+    for name, extra in (("plain", {}), ("flat", dict(nature_lr_final=0.05, nature_lr_updates=7)),
+                        ("annealed", dict(nature_lr_final=0.5, nature_lr_updates=100))):  # fmt: skip
+        learner = RobustMADDPG.from_env(env := TwoWeightingGame(offset_range=0.5),
+                                        robust_cfg(**kw, **extra))  # fmt: skip
+        train(learner, env, 150)
+        runs[name] = all_params(learner)
+        last = learner.updates - 1
+        assert learner.nature_opts["agent_0"].param_groups[0]["lr"] == pytest.approx(
+            nature_lr_at(learner.config, last)
+        )
+    assert all(torch.equal(v, runs["flat"][k]) for k, v in runs["plain"].items())
+    assert not torch.equal(runs["annealed"]["nature/agent_0"], runs["plain"]["nature/agent_0"])
+    for bad, msg in ((dict(nature_lr_final=-1.0), "nature_lr_final must be >= 0"),
+                     (dict(nature_lr_final=1e-3), "needs nature_lr_updates >= 1"),
+                     (dict(nature_lr_updates=-1), "nature_lr_updates must be >= 0"),
+                     (dict(nature_lr_final=1e-3, nature_lr_updates=5, nature_mode="exact"),
+                      "has no network")):  # fmt: skip
+        with pytest.raises(ValueError, match=msg):
+            robust_cfg(**bad)

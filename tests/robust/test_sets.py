@@ -233,3 +233,33 @@ def test_bad_term_tables_are_clear_errors() -> None:
         hull(0).worst_case([1.0, 2.0])
     with pytest.raises(ValueError, match="corners"):
         BoxWeightSet(tuple(f"t{k}" for k in range(7)), np.zeros(7), np.ones(7)).points()
+
+
+def test_soft_worst_case_closed_forms_and_limits() -> None:
+    h = HullWeightSet(NAMES, [[1, 0, 0], [0, 1, 0]], vertex_names=["a", "b"])
+    # Two vertices: p_a = sigmoid((v_b - v_a) / tau) = 1 / (1 + e^-1) at v = (0, 1), tau = 1.
+    w, v = h.soft_worst_case([0.0, 1.0, 5.0], 1.0)
+    p = 1 / (1 + np.exp(-1.0))
+    assert np.allclose(w, [p, 1 - p, 0]) and v == pytest.approx(1 - p, abs=1e-12)
+    # Batched and shifted: only the gap between vertex values matters.
+    w2, v2 = h.soft_worst_case([[0.0, 1.0, 0.0], [10.0, 11.0, 0.0]], 1.0)
+    assert np.allclose(w2, [[p, 1 - p, 0]] * 2) and np.allclose(v2, [1 - p, 11 - p])
+    rng = np.random.default_rng(3)
+    s = hull(2, k=4)
+    k = s.vertices.shape[0]
+    for t in rng.normal(size=(20, 3)):
+        w_exact, worst = s.worst_case(t)
+        # tau -> 0: the exact worst vertex (huge gaps, no overflow).
+        w0, v0 = s.soft_worst_case(t, 1e-12)
+        assert np.allclose(w0, w_exact, atol=1e-12) and v0 == pytest.approx(worst, abs=1e-12)
+        for tau in (0.05, 0.5, 5.0):
+            w_t, v_t = s.soft_worst_case(t, tau)
+            assert s.contains(w_t, atol=1e-9)
+            assert v_t == pytest.approx(float(w_t @ t), abs=1e-12)
+            # Never below the exact worst case, at most tau * log(K) above it.
+            assert worst - 1e-12 <= v_t <= worst + tau * np.log(k) + 1e-12
+        # tau -> inf: the vertices' mean.
+        w_inf, _ = s.soft_worst_case(t, 1e12)
+        assert np.allclose(w_inf, s.vertices.mean(axis=0), atol=1e-9)
+    with pytest.raises(ValueError, match="temperature must be > 0"):
+        h.soft_worst_case([0.0, 1.0, 0.0], 0.0)
