@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import torch
 
 from experiments import mpe_experiment as mx
 from experiments import robust_diagnosis as rd
@@ -71,9 +72,39 @@ def test_the_robust_learner_can_start_from_the_maddpg_actors_of_a_run(tmp_path) 
 
 def test_bad_remedy_values_stop_the_experiment_before_it_writes(tmp_path, monkeypatch) -> None:
     out = tmp_path / "run"
+    exact_annealed = ["--nature-mode", "exact", "--robust", "nature_lr_final=1e-3",
+                      "--robust", "nature_lr_updates=10"]  # fmt: skip
     for argv, msg in ((["--robust", "nature_lr=-1"], "nature_lr must be > 0"),
+                      (["--robust", "nature_lr_final=1e-3"], "needs nature_lr_updates >= 1"),
+                      (exact_annealed, "'exact' has no network"),
+                      (["--robust", "nature_temperature=0"], "nature_temperature must be > 0"),
                       (["--init-actors-from", str(tmp_path / "none")], "no such run")):  # fmt: skip
         monkeypatch.setattr("sys.argv", ["mpe_experiment", *argv, "--out", str(out)])
         with pytest.raises(SystemExit, match=msg):
             mx.main()
         assert not out.exists()
+
+
+def test_diagnosis_of_a_soft_min_nature_charges_within_its_temperature_bound() -> None:
+    env = mx.make_env("simple_spread", "robust")
+    tau = 0.2
+    s = _settings("", nature_temperature=tau)
+    s.nature_mode = "soft_min"
+    lrn = mx.build("robust", env, 0, s)
+    assert isinstance(lrn, RobustMADDPG) and lrn.config.nature_mode == "soft_min"
+    train(lrn, env, 300)
+    play = MPETerms("simple_spread", **mx.ENV_KW["simple_spread"])
+    data = rd.record(lrn, play, 2, 5, explore=False)
+    rep = rd.diagnose(lrn, play, data)
+    for agent, row in rep.items():
+        nat = row["nature"]
+        assert nat["charged_per_step"] >= nat["exact_worst_per_step"] - 1e-9
+        # Against the term critic's own values the soft-min pays at most tau * log(3) per
+        # step over the worst vertex; against the realised terms it is a mixture of them.
+        ws = mx.weight_sets("simple_spread", play.possible_agents)[agent]
+        x = torch.from_numpy(data["x"])
+        with torch.no_grad():
+            pred = lrn.term_critics[agent]([x], torch.from_numpy(data["a"])).double().numpy()
+        _, soft = ws.soft_worst_case(pred, tau)
+        _, worst = ws.worst_case(pred)
+        assert np.all(soft <= worst + tau * np.log(3) + 1e-9) and np.all(soft >= worst - 1e-9)
