@@ -67,8 +67,8 @@ def _test_cell(t: Mapping[str, Any] | None) -> str:
         return "-"
     d = t["diff"]
     half = "n/a" if d["ci95"] is None else f"{d['ci95']:.2f}"
-    p = "n/a" if t["p"] is None else f"{t['p']:.3f}"
-    return f"{d['mean']:+.2f} ± {half} (p={p})"
+    p = "=n/a" if t["p"] is None else "<0.001" if t["p"] < 0.001 else f"={t['p']:.3f}"
+    return f"{d['mean']:+.2f} ± {half} (p{p})"
 
 
 def table(summary: Mapping[str, Any], names: Mapping[str, str], reference: str) -> str:
