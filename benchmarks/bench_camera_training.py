@@ -20,8 +20,10 @@ frames, 4 envs), timed in one process, one thread, the set-ups alternated over
 * ``dagger_fit_beside``: the same, fitting every 1,024 samples in a process of its
   own while the next ones are gathered (``distill.fit_every = 1024``);
 * ``ppo_state_teacher``: the stage1_camera pipeline's teacher (state PPO, its preset
-  stage1_camera_teacher), and ``ppo_state_teacher_env_processes`` the same with its
-  sub-envs in processes of their own.
+  stage1_camera_teacher) in one process, ``ppo_state_teacher_env_processes`` the same
+  with its sub-envs in processes of their own, and ``ppo_state_teacher_workers`` with
+  its rollouts in 2 forked workers of 2 envs each (``train.rollout_workers = 2``, as
+  the preset has it).
 
 Each row: env samples per second of wall clock and per CPU-second of this
 process (the machine is shared: CPU time is the steadier figure), median over
@@ -33,6 +35,7 @@ the rounds, and the load average.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import resource
@@ -49,8 +52,10 @@ from racing.experiment.config.presets import load_preset
 from racing.experiment.distill.single_car import make_distill_env
 from racing.experiment.runs.env_factory import make_train_env
 from racing.experiment.runs.learner_factory import build_learner
+from racing.experiment.runs.ray_launch import _vector_envs
 from robust_marl.algos.distill import DAggerConfig, Regressor, dagger
 from robust_marl.algos.ppo import PPO, PPOConfig
+from robust_marl.algos.ray_learners import RayPPO
 from robust_marl.common.training import train
 
 
@@ -60,7 +65,8 @@ def config_for(case: str) -> dict[str, Any]:
     if case.startswith("ppo_state_teacher"):
         processes = case.endswith("env_processes")
         return load_preset(
-            "stage1_camera_teacher", [f"train.env_processes={str(processes).lower()}"]
+            "stage1_camera_teacher",
+            [f"train.env_processes={str(processes).lower()}", "train.rollout_workers=0"],
         )
     return load_preset("stage1_camera_ppo")
 
@@ -74,14 +80,20 @@ def children_cpu() -> float:
 def time_ppo(case: str, steps: int) -> tuple[float, float, int]:
     config = config_for(case)
     env = make_train_env(config, [])
+    learner: Any = None
     try:
         learner = build_learner(LEARNERS["ppo"], config, env)
+        if case.endswith("_workers"):
+            envs = functools.partial(_vector_envs, dict(config))
+            learner = RayPPO(learner, envs, 2, sink=[], local=True)
         learner.setup(env)  # resets (and the camera's first frames) outside the timing
         w0, c0 = time.perf_counter(), time.process_time()
         result = train(learner, env, steps)  # whole rollouts: may pass ``steps``
         wall, cpu = time.perf_counter() - w0, time.process_time() - c0
     finally:
         kids0 = children_cpu()
+        if isinstance(learner, RayPPO):
+            learner.close()  # the workers' CPU counts once they are reaped
         env.close()
     # Env subprocesses' CPU counts too (their set-up as well: a small overestimate).
     return wall, cpu + children_cpu() - kids0, result.global_step
@@ -127,7 +139,7 @@ def main() -> None:
     cv2.setNumThreads(1)
     cases: tuple[str, ...] = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
              "dagger_env_processes", "dagger_fit_beside", "ppo_state_teacher",
-             "ppo_state_teacher_env_processes")  # fmt: skip
+             "ppo_state_teacher_env_processes", "ppo_state_teacher_workers")  # fmt: skip
     if args.only:
         unknown = sorted(set(args.only.split(",")) - set(cases))
         if unknown:
