@@ -29,7 +29,7 @@ import signal
 import traceback
 from collections.abc import Sequence
 from multiprocessing.connection import Connection
-from typing import TYPE_CHECKING, Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import torch
@@ -37,8 +37,23 @@ from numpy.typing import NDArray
 
 from robust_marl.errors import ConfigError
 
-if TYPE_CHECKING:  # distill imports this module: the types only, at run time
-    from robust_marl.algos.distill import FrameDataset, Regressor
+
+# What this module needs of distill's FrameDataset and Regressor, said structurally:
+# distill imports this module, so it cannot import distill back.
+class FrameDataset(Protocol):
+    """The dataset the rows go to (:class:`robust_marl.algos.distill.FrameDataset`)."""
+
+    def __len__(self) -> int: ...
+    def add(self, obs: Any, targets: Any, streams: Any = None) -> None: ...
+
+
+class Regressor(Protocol):
+    """The student's fitting (:class:`robust_marl.algos.distill.Regressor`)."""
+
+    params: list[torch.nn.Parameter]
+
+    def fit_rows(self, data: Any, updates: int, size: int, losses: list[float]) -> None: ...
+
 
 #: One step's rows: (stacked uint8 observations, labels, stream ids).
 Rows = tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int64]]

@@ -95,7 +95,8 @@ def add_parser(sub: SubParsers, examples: str) -> None:
     t.add_argument(
         "--workers",
         type=int,
-        help="Ray rollout workers (default: one per CPU of the cluster; PPO: <= num_envs)",
+        help="Ray rollout workers (default: one per CPU of the cluster; PPO: <= num_envs); "
+        "forked workers without Ray: --set train.rollout_workers=N",
     )
     t.add_argument(
         "--push-every",
