@@ -201,3 +201,26 @@ def test_agents_with_different_spaces_are_refused() -> None:
     env.action_space = lambda a: other if a == "car_1" else env._act_space  # type: ignore[method-assign]
     with pytest.raises(Exception, match="one observation and action space"):
         AgentStreams(env)
+
+
+def test_one_student_per_car_fits_beside_its_env_steps_as_in_one_process() -> None:
+    """``fit_every`` with an actor per car: the forked fitter routes each row to its own
+    car's network and gives the in-process schedule's students bit for bit."""
+
+    def run(in_process: bool) -> list[torch.Tensor]:
+        torch.manual_seed(0)
+        env = AgentStreams(TwoDots())
+        student = mappo(share_actor=False)
+        policy, params = student_of(student, env.agents)
+        dcfg = DAggerConfig(iterations=2, steps_per_iteration=256, batch_size=32, lr=3e-3,
+                            fit_every=64, fit_in_process=in_process)  # fmt: skip
+        dagger(env, "camera", teacher, Regressor(policy, params, dcfg, by_stream=True), dcfg,
+               frame_stack=2)  # fmt: skip
+        return [p.detach().clone() for p in params]
+
+    here, there = run(False), run(True)
+    fresh = [
+        p.detach().clone() for p in student_of(mappo(share_actor=False), ["car_0", "car_1"])[1]
+    ]
+    assert all(torch.equal(a, b) for a, b in zip(here, there, strict=True))
+    assert any(not torch.equal(a, b) for a, b in zip(here, fresh, strict=True))
