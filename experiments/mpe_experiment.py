@@ -53,7 +53,6 @@ import argparse
 import dataclasses
 import os
 import time
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +60,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch
 
-from experiments import multi_seed
+from experiments import multi_seed, robust_overrides
 from experiments.reporting import per_seed, train_minutes
 from robust_marl.algos.maddpg import MADDPG, MADDPGConfig
 from robust_marl.common.mpe_terms import MPE_NOMINAL, SCENARIOS, MPETerms
@@ -117,21 +116,7 @@ FIXED_ROBUST_FIELDS = ("term_names", "nominal_weights", "uncertainty", "agent_un
 
 def parse_robust_overrides(items: list[str]) -> dict[str, Any]:
     """``KEY=VALUE`` pairs (TOML values) for :class:`RobustMADDPGConfig`; one line on error."""
-    fields = {f.name for f in dataclasses.fields(RobustMADDPGConfig)} - set(FIXED_ROBUST_FIELDS)
-    out: dict[str, Any] = {}
-    for item in items:
-        key, eq, text = item.partition("=")
-        if not eq:
-            raise SystemExit(f"--robust {item!r}: expected KEY=VALUE, for example nature_lr=3e-5")
-        if key not in fields:
-            raise SystemExit(f"--robust {key!r}: not a settable field; use one of {sorted(fields)}")
-        try:
-            out[key] = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
-            raise SystemExit(
-                f"--robust {item!r}: {text!r} is not a TOML value (strings need quotes)"
-            ) from None
-    return out
+    return robust_overrides.parse_robust_overrides(items, FIXED_ROBUST_FIELDS)
 
 
 def uncertain_agents(scenario: str, agents: list[str]) -> list[str]:
@@ -258,13 +243,7 @@ def main() -> None:
         "critic, each sample's own worst case, or the term critic's softmax-weighted worst "
         "case (RobustMADDPGConfig.nature_mode)",
     )
-    p.add_argument(
-        "--robust",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="a RobustMADDPGConfig field for the robust learner, e.g. nature_lr=3e-5 (repeatable)",
-    )
+    robust_overrides.add_robust_argument(p)
     p.add_argument(
         "--init-actors-from",
         default="",
@@ -273,7 +252,7 @@ def main() -> None:
     )
     p.add_argument("--out", default=None)
     args = p.parse_args()
-    robust_overrides = parse_robust_overrides(args.robust)
+    overrides = parse_robust_overrides(args.robust)
     out = Path(args.out or f"runs/mpe_{args.scenario}")
     learner = dict(
         gamma=0.95, tau=0.01, actor_lr=1e-3, critic_lr=1e-3, buffer_size=100_000,
@@ -283,16 +262,15 @@ def main() -> None:
     settings = Settings(
         args.scenario, args.steps, args.batch_size, args.train_every, args.eval_episodes,
         args.nature_episodes, args.nature_steps, args.eval_seed, learner, str(out),
-        args.nature_start, args.nature_mode, robust_overrides, args.init_actors_from,
+        args.nature_start, args.nature_mode, overrides, args.init_actors_from,
     )  # fmt: skip
-    try:  # a bad --robust value is one line here, before any job runs
-        RobustMADDPGConfig(
-            **{**learner, **robust_overrides}, term_names=SCENARIOS[args.scenario],
+    robust_overrides.check_robust_config(  # a bad --robust value: one line, before any job
+        lambda: RobustMADDPGConfig(
+            **{**learner, **overrides}, term_names=SCENARIOS[args.scenario],
             nominal_weights=MPE_NOMINAL[args.scenario], uncertainty=hull_spec(args.scenario),
             nature_start=args.nature_start, nature_mode=args.nature_mode,
-        )  # fmt: skip
-    except (TypeError, ValueError) as exc:
-        raise SystemExit(f"--robust: {exc}") from None
+        )
+    )  # fmt: skip
     if args.init_actors_from and not Path(args.init_actors_from).is_dir():
         raise SystemExit(f"--init-actors-from {args.init_actors_from}: no such run directory")
     out.mkdir(parents=True, exist_ok=True)

@@ -2,7 +2,9 @@
 takes (seeds, parallel or Ray jobs, evaluation episodes and seeds, cross-play, the
 output folder, ``--summarise-only``), the (method, seed) training jobs run or
 collected, the cross-play jobs of one seed's runs, and the files it leaves
-(``results.json``, ``table.md``, ``plot.png``).
+(``results.json``, ``table.md``, ``plot.png``), and finished jobs of an earlier run
+linked in (:func:`jobs_to_link`), so that a run can train one method and take the
+others' jobs from a run that already has them.
 
 An experiment supplies its own settings, its ``train_job(method, seed, settings)``
 and ``cross_job("row~col", seed, settings)`` (plain functions, so any dispatcher
@@ -14,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -96,6 +99,40 @@ def mixed_team(
     row, col = pair.split("~")
     learners = {m: load(m, job_dir(out, m, seed) / checkpoint) for m in (row, col)}
     return MixedTeam({a: learners[row if a in row_agents else col] for a in agents})
+
+
+def jobs_to_link(
+    source: Path, out: Path, jobs: Sequence[tuple[str, int]], *, required: bool, flag: str
+) -> list[tuple[Path, Path]]:
+    """The ``(source job, out job)`` folders to link of ``jobs`` finished under ``source``
+    (a ``result.json``); with ``required`` every one of them must be, else one line
+    (``flag`` names the option). Nothing is written: check every job before linking any.
+
+    A job folder of ``out`` that already links to its ``source`` job (a resumed run) is
+    left out; one that holds anything else is one line, as it is not the earlier run's.
+    """
+    pairs, missing = [], []
+    for method, seed in jobs:
+        src, dst = job_dir(source, method, seed), job_dir(out, method, seed)
+        if not (src / "result.json").is_file():
+            missing.append(src.name)
+            continue
+        if dst.is_symlink() and dst.resolve() == src.resolve():
+            continue
+        if dst.exists() or dst.is_symlink():
+            raise SystemExit(f"{flag}: {dst} already exists and is not a link to {src}")
+        pairs.append((src, dst))
+    if required and missing:
+        raise SystemExit(f"{flag}: {source} has no finished job {', '.join(missing)}")
+    return pairs
+
+
+def link_jobs(pairs: Sequence[tuple[Path, Path]]) -> None:
+    """Link each ``(source job, out job)`` pair of :func:`jobs_to_link` by a relative path
+    (the two runs can move together); the run then loads their results as its own."""
+    for src, dst in pairs:
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        dst.symlink_to(os.path.relpath(src.absolute(), dst.parent.absolute()))
 
 
 def scored(result: dict[str, Any]) -> dict[str, Any]:

@@ -37,6 +37,12 @@ spread within a job: the standard deviation over its evaluation episodes
     python -m experiments.robust_experiment --seeds 5 --steps 15000 --jobs 2 [--cross-play]
         [--hidden 256] [--batch-size 128] [--select-every 1000] [--out runs/robust_experiment]
 
+``--robust KEY=VALUE`` (a TOML value, repeatable) sets a field of the robust learner's
+:class:`~robust_marl.robust.config.RobustMADDPGConfig`, for trying remedies (e.g.
+``--robust nature_lr=3e-5``). ``--reuse-from RUN`` trains the robust learner only:
+every other method's jobs (and the cross-play of pairs without the robust learner) are
+linked from ``RUN``, whose settings must be this run's (:func:`reuse_mismatches`).
+
 ``--select-every N`` validates every run every N steps and scores its best
 checkpoint, each method by its own objective (:func:`selection_metric`);
 without it every run is scored by its last one.
@@ -51,6 +57,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import json
 import os
 import time
 from pathlib import Path
@@ -60,7 +67,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import torch
 
-from experiments import multi_seed
+from experiments import multi_seed, robust_overrides
 from experiments.reporting import SPREAD, per_seed, train_minutes
 from racing import make_env
 from racing.experiment.config.learner_registry import LEARNERS, learner_class
@@ -98,6 +105,18 @@ class Settings:
     select_every: int = 0
     select_episodes: int = 3
     random_start: bool = True
+    #: RobustMADDPGConfig fields the robust learner takes from ``--robust`` over the preset.
+    robust: dict[str, Any] = dataclasses.field(default_factory=dict)
+    #: The run every other method's jobs are linked from ("" = none: all are trained).
+    reuse_from: str = ""
+
+
+#: RobustMADDPGConfig fields this experiment sets itself (not for ``--robust``): the
+#: reward model every method is scored on, the budget every method shares, the seed.
+FIXED_ROBUST_FIELDS = (
+    "term_names", "nominal_weights", "uncertainty", "agent_uncertainty", "seed",
+    "batch_size", "learning_starts", "actor_hidden", "critic_hidden", "term_critic_hidden",
+)  # fmt: skip
 
 
 def settings_dict(s: Settings) -> dict[str, Any]:
@@ -165,9 +184,10 @@ def hull(s: Settings) -> Any:
     return make_weight_set(s.preset["learner"]["uncertainty"], TERM_NAMES, env_options(s)["reward"])
 
 
-def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
-    """The preset's learner with this run's budget; MADDPG (and each arena's) takes every
-    MADDPG setting of the robust run: the only difference is the reward model."""
+def learner_config(method: str, seed: int, s: Settings) -> Any:
+    """The preset's learner config with this run's budget; MADDPG (and each arena's) takes
+    every MADDPG setting of the robust run: the only difference is the reward model. The
+    robust learner also takes ``s.robust`` (``--robust``)."""
     entry = LEARNERS["robust_maddpg" if method == "robust" else "maddpg"]
     hidden = [s.hidden, s.hidden]
     fields = {k: v for k, v in s.preset["learner"].items() if k != "name"}
@@ -176,12 +196,72 @@ def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
         actor_hidden=hidden, critic_hidden=hidden,
     )  # fmt: skip
     if method == "robust":
-        fields["term_critic_hidden"] = hidden
+        fields.update(s.robust, term_critic_hidden=hidden)
     else:
         known = {f.name for f in dataclasses.fields(entry.config_cls)}
         fields = {k: v for k, v in fields.items() if k in known}
-    learner: MADDPG = learner_class(entry.name).from_env(env, entry.make_config(fields, seed))
+    return entry.make_config(fields, seed)
+
+
+def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
+    """The learner of ``method`` (:func:`learner_config`) on ``env``'s spaces."""
+    entry = LEARNERS["robust_maddpg" if method == "robust" else "maddpg"]
+    learner: MADDPG = learner_class(entry.name).from_env(env, learner_config(method, seed, s))
     return learner
+
+
+def reused_methods(methods: list[str]) -> list[str]:
+    """The methods ``--reuse-from`` links: all but the robust learner."""
+    return [m for m in methods if m != "robust"]
+
+
+def reuse_mismatches(s: Settings, run: Path) -> list[str]:
+    """What differs between this run and ``run`` in what its linked jobs depend on: the
+    settings (but the output folder and the robust learner's), the race, the arenas and
+    every MADDPG field of the preset's learner. Empty: its jobs are this run's."""
+    path = run / "settings.json"
+    if not path.is_file():
+        return [f"{path} does not exist"]
+    old = json.loads(path.read_text())
+
+    def plain(x: Any) -> Any:
+        return json.loads(json.dumps(x))  # tuples as lists, as the file holds them
+
+    maddpg = {f.name for f in dataclasses.fields(LEARNERS["maddpg"].config_cls)} - {"seed"}
+    now_learner, old_learner = s.preset["learner"], old["preset"]["learner"]
+    compared = {
+        **{f"settings.{k}": (v, old["settings"].get(k)) for k, v in settings_dict(s).items()
+           if k not in ("out", "robust", "reuse_from")},
+        "preset.env": (s.preset["env"], old["preset"]["env"]),
+        "arenas": (arenas(s), old_learner["uncertainty"].get("vertices")),
+        **{f"preset.learner.{k}": (now_learner.get(k), old_learner.get(k)) for k in sorted(maddpg)
+           if k in now_learner or k in old_learner},
+    }  # fmt: skip
+    return [
+        f"{key} is {plain(now)!r} here, {plain(then)!r} there"
+        for key, (now, then) in compared.items()
+        if plain(now) != plain(then)
+    ]
+
+
+def link_reused_jobs(s: Settings, methods: list[str], seeds: int, cross_play: bool) -> None:
+    """Link ``s.reuse_from``'s finished jobs of every method but the robust learner (all
+    required), and its cross-play of the pairs without the robust learner (those it has;
+    the others run here from the linked checkpoints); one line if the runs differ."""
+    run, out = Path(s.reuse_from), Path(s.out)
+    bad = reuse_mismatches(s, run)
+    if bad:
+        raise SystemExit(f"--reuse-from {run}: not this run's settings: {'; '.join(bad)}")
+    others = reused_methods(methods)
+    train = [(m, seed) for seed in range(seeds) for m in others]
+    pairs = multi_seed.jobs_to_link(run, out, train, required=True, flag="--reuse-from")
+    if cross_play:
+        cross = [(f"{a}~{b}", seed) for seed in range(seeds) for a in others for b in others
+                 if a != b]  # fmt: skip
+        pairs += multi_seed.jobs_to_link(
+            run / "cross", out / "cross", cross, required=False, flag="--reuse-from"
+        )
+    multi_seed.link_jobs(pairs)
 
 
 def evaluate(
@@ -250,6 +330,8 @@ def train_job(method: str, seed: int, s: Settings) -> dict[str, Any]:
     """
     torch.set_num_threads(1)
     out = job_dir(s.out, method, seed)
+    if out.is_symlink():  # another run's job (--reuse-from): never trained into
+        raise ConfigError(f"{out} links to another run's job; it is not trained here")
     out.mkdir(parents=True, exist_ok=True)
     env = make_env("multicar", **env_options(s, method))
     learner = build_learner(method, env, seed, s)
@@ -369,8 +451,17 @@ def main() -> None:
         "objective (0: the last one)",
     )
     p.add_argument("--select-episodes", type=int, default=3, help="validation episodes")
+    robust_overrides.add_robust_argument(p)
+    p.add_argument(
+        "--reuse-from",
+        default="",
+        metavar="RUN",
+        help="train the robust learner only: link every other method's finished jobs (and "
+        "cross-play without the robust learner) from RUN, a run with these settings",
+    )
     p.add_argument("--out", default="runs/robust_experiment")
     args = p.parse_args()
+    overrides = robust_overrides.parse_robust_overrides(args.robust, FIXED_ROBUST_FIELDS)
     if args.seeds < 1 or args.steps < 1:
         raise SystemExit("--seeds and --steps must be >= 1")
     if args.select_every < 0 or args.select_episodes < 1:
@@ -384,14 +475,23 @@ def main() -> None:
     ):
         if n > SEED_RANGE_WIDTH:
             raise SystemExit(f"{flag} must be <= {SEED_RANGE_WIDTH} (one split's seed range)")
+    if args.reuse_from and not Path(args.reuse_from).is_dir():
+        raise SystemExit(f"--reuse-from {args.reuse_from}: no such run directory")
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     s = Settings(
         read_preset(), args.steps, args.batch_size, args.hidden, args.learning_starts,
         args.episode_steps, args.eval_episodes, args.nature_episodes, args.nature_steps,
         args.eval_seed, args.log_every, str(out), args.select_every, args.select_episodes,
+        robust=overrides, reuse_from=args.reuse_from,
     )  # fmt: skip
+    # A bad --robust value is one line here, before anything is written.
+    robust_overrides.check_robust_config(lambda: learner_config("robust", 0, s))
     methods = ["maddpg", "robust", *(f"arena_{a}" for a in arenas(s) if a != "nominal")]
+    if s.reuse_from and not args.summarise_only:
+        if Path(s.reuse_from).resolve() == out.resolve():
+            raise SystemExit(f"--reuse-from {s.reuse_from}: that is --out itself")
+        link_reused_jobs(s, methods, args.seeds, args.cross_play)  # checks all, then links
+    out.mkdir(parents=True, exist_ok=True)
     # What the jobs run with, readable before the experiment ends (experiments/arena_camera_students.py).
     write_json(out / "settings.json", {"settings": settings_dict(s), "preset": s.preset})
     t0 = time.perf_counter()
