@@ -1,4 +1,5 @@
-"""Several :mod:`experiments.mpe_experiment` runs of the robust learner side by side.
+"""Several runs of the robust learner side by side (:mod:`experiments.mpe_experiment`,
+or :mod:`experiments.robust_experiment` ones, whose other methods are ignored).
 
 Each run directory holds a robust learner variant (``robust_s<seed>``) and the same
 MADDPG jobs (``maddpg_s<seed>``, linked from one run). The table has one row for
