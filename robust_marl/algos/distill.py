@@ -314,6 +314,10 @@ class RoundReport:
     teacher_share: float  # fraction of executed actions that were the teacher's
     disagreement: float  # mean |student - teacher| over the round's states (before fitting)
     seconds: float
+    #: Of ``seconds``, the time spent waiting for fits beside the env steps to finish
+    #: (``fit_every > 0``; 0 otherwise): high when the fitting, not the gathering, is
+    #: the slower of the two.
+    fit_wait_seconds: float = 0.0
 
 
 def dagger(
@@ -363,6 +367,7 @@ def dagger(
             taught = samples = 0
             gaps = []
             losses: list[float] = []
+            waited = 0.0
             for _ in range(steps):
                 labels = np.clip(np.asarray(teacher(obs), dtype=np.float32), -1.0, 1.0)
                 own = regressor.predict(obs[student_key], everyone)
@@ -380,16 +385,20 @@ def dagger(
                     chunk.append(rows)
                     unfitted += len(live)
                     if unfitted >= cfg.fit_every:
+                        w0 = time.perf_counter()
                         losses += beside.collect()  # the student takes the last chunk's fit
+                        waited += time.perf_counter() - w0
                         beside.submit(chunk, updates_for(unfitted))
                         chunk, unfitted = [], 0
             if beside is not None:
                 # The round's last rows are fitted before it ends: its report (and an
                 # evaluation after it) sees the student fitted to everything gathered.
+                w0 = time.perf_counter()
                 losses += beside.collect()
                 if unfitted and len(data):
                     beside.submit(chunk, updates_for(unfitted))
                     losses += beside.collect()
+                waited += time.perf_counter() - w0
                 chunk, unfitted = [], 0
                 loss = float(np.mean(losses)) if losses else float("nan")
             else:
@@ -407,6 +416,7 @@ def dagger(
                         teacher_share=taught / max(samples, 1),
                         disagreement=float(np.mean(gaps)),
                         seconds=time.perf_counter() - t0,
+                        fit_wait_seconds=waited,
                     )
                 )
     finally:

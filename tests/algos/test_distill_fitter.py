@@ -58,6 +58,9 @@ def test_a_round_makes_as_many_updates_and_its_student_learns_within_it() -> Non
     assert chunked[3] == per_round[3] == 3 * 24  # Adam steps taken
     assert [r.samples for r in chunked[1]] == [384, 384, 384]
     assert chunked[1][0].disagreement < 0.8 * per_round[1][0].disagreement
+    # Waiting for fits beside the steps is part of a round's time; none without them.
+    assert all(0.0 <= r.fit_wait_seconds <= r.seconds for r in chunked[1])
+    assert all(r.fit_wait_seconds == 0.0 for r in per_round[1])
     assert chunked[2] < 0.15 and per_round[2] < 0.15, (chunked[2], per_round[2])
 
 

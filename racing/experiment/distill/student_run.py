@@ -157,6 +157,7 @@ def distill_run(
                 "distill/loss": r.loss,
                 "distill/disagreement": r.disagreement,
                 "distill/teacher_share": r.teacher_share,
+                "distill/fit_wait_s": r.fit_wait_seconds,
                 "distill/dataset_size": float(r.dataset_size),
                 "distill/dataset_mb": r.dataset_bytes / 2**20,
                 "train/steps_per_s": r.env_steps / setup.streams_per_step / max(r.seconds, 1e-9),
