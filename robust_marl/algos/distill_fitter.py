@@ -35,6 +35,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from robust_marl.common.process_pool import WorkerProcessError
 from robust_marl.errors import ConfigError
 
 
@@ -59,13 +60,9 @@ class Regressor(Protocol):
 Rows = tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int64]]
 
 
-class FitWorkerError(RuntimeError):
-    """The fitting process failed; the message names the error in one line and
-    ``worker_traceback`` holds the worker's traceback."""
-
-    def __init__(self, message: str, worker_traceback: str = "") -> None:
-        super().__init__(message)
-        self.worker_traceback = worker_traceback
+class FitWorkerError(WorkerProcessError):
+    """The fitting process failed (or was misused); one line, the worker's traceback in
+    ``worker_traceback``."""
 
 
 class ChunkFit(Protocol):
