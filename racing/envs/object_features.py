@@ -34,6 +34,8 @@ from racing.sensing.features import FEATURE_BOUND
 from racing.sensing.visibility import box_in_view
 
 BEHIND = 0.5  # metres: a box whose centre the car has just passed can still be hit
+#: Metres ahead along the track within which boxes are listed (``env.object_features_horizon``).
+HORIZON = 4.0
 #: Which boxes the features list: all near the car, or those the camera shows.
 VIEWS = ("track", "camera")
 
@@ -42,7 +44,7 @@ class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
     """Appends ``3 * k`` box features to a RaceEnv's state observation."""
 
     def __init__(
-        self, env: gym.Env[Any, Any], k: int = 2, horizon: float = 4.0, view: str = "track"
+        self, env: gym.Env[Any, Any], k: int = 2, horizon: float = HORIZON, view: str = "track"
     ) -> None:
         super().__init__(env)
         if k < 1:
@@ -51,6 +53,8 @@ class ObjectFeatures(gym.ObservationWrapper[Any, Any, Any]):
             raise RacingError("object features need a single-car RaceEnv")
         if view not in VIEWS:
             raise RacingError(f"object_features_view must be one of {VIEWS}, got {view!r}")
+        if not horizon > 0:
+            raise RacingError(f"object_features_horizon must be > 0 metres, got {horizon}")
         self.k = k
         self.horizon = horizon
         self.view = view

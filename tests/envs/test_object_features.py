@@ -92,3 +92,35 @@ def test_an_unknown_view_is_refused() -> None:
     base = make_env("object_avoidance", track="oval", observation="state")
     with pytest.raises(ValueError, match="object_features_view"):
         ObjectFeatures(base, 2, view="lidar")
+
+
+def test_a_non_positive_horizon_is_refused() -> None:
+    base = make_env("object_avoidance", track="oval", observation="state")
+    with pytest.raises(ValueError, match="object_features_horizon must be > 0"):
+        ObjectFeatures(base, 2, horizon=0.0)
+
+
+def test_a_longer_horizon_lists_a_box_the_default_one_does_not() -> None:
+    # A box at 30 % of the 18 m oval: about 5 m ahead of the start line.
+    near, far = (
+        ObjectFeatures(oval_with_boxes((30.0, "inner")), k=1, horizon=h) for h in (4.0, 8.0)
+    )
+    a, _ = near.reset(seed=0)
+    b, _ = far.reset(seed=0)
+    assert a[CAR_FEATURE_DIM:].tolist() == [1.0, 0.0, 0.0]
+    assert b[CAR_FEATURE_DIM + 2] == 1.0 and 0.5 < b[CAR_FEATURE_DIM] < 0.8
+    near.close()
+    far.close()
+
+
+def test_the_horizon_of_a_config_reaches_its_envs_box_features() -> None:
+    from racing.experiment.config.presets import PresetError, load_preset
+    from racing.experiment.runs.env_factory import make_eval_env
+
+    for sets, metres in (([], 4.0), (["env.object_features_horizon=8.0"], 8.0)):
+        env = make_eval_env(load_preset("stage1_camera_teacher", ["env.track=oval", *sets]))
+        assert isinstance(env, ObjectFeatures) and env.horizon == metres
+        env.close()
+    with pytest.raises(PresetError, match="object_features_horizon") as info:
+        load_preset("stage1_camera_teacher", ["env.object_features_horizon=0"])
+    assert len(str(info.value).splitlines()) == 1

@@ -281,3 +281,17 @@ def test_distill_fit_every_reaches_dagger_and_a_negative_one_is_one_line() -> No
     assert dagger_config(load_preset("stage1_camera", ["distill.fit_every=0"])).fit_every == 0
     with pytest.raises(PresetError, match=r"distill\.fit_every must be >= 0"):
         load_preset("stage1_camera", ["distill.fit_every=-1"])
+
+
+def test_a_teacher_whose_box_features_look_further_is_one_line() -> None:
+    """The student's value function reads the teacher's box features and starts from its
+    value head: both must list the boxes within the same distance."""
+    from racing.experiment.distill.pipeline import check_teacher
+
+    far = ["train.eval_every=0", "env.object_features_horizon=8.0"]
+    config = load_preset("stage1_camera", ["teacher.set=" + json.dumps(far)])
+    with pytest.raises(PresetError, match=r"object_features_horizon differs") as info:
+        check_teacher(config)
+    assert len(str(info.value).splitlines()) == 1
+    check_teacher(load_preset("stage1_camera", ["teacher.set=" + json.dumps(far),
+                                                "env.object_features_horizon=8.0"]))  # fmt: skip

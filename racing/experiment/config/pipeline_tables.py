@@ -25,9 +25,14 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
     fit_threads = 0                   # torch threads of the fitting (0: the process's)
     fit_every = 0                     # fit every N samples beside the env steps, in a
                                       # process of its own (0: after each round's steps)
+    check_episodes = 0                # validate each round on N random starts, the best
+                                      # round is the student (0: the last round is)
+    check_from = 0                    # the first round validated (from 0)
+    check_seed = 50_000               # the validations' starts: seeds from 50_000
 
-The validation seed must differ from ``eval.seed``: the pipeline's final
-evaluation then scores episodes that chose nothing.
+The validations' seeds (the teacher's and the student's) must not reach the final
+evaluation's, ``eval.seed`` to ``eval.seed + eval.episodes - 1``: the pipeline's
+final evaluation then scores episodes that chose nothing.
 """
 
 from __future__ import annotations
@@ -60,6 +65,9 @@ DISTILL_DEFAULTS: dict[str, Any] = {
     "lr": 1e-3,
     "fit_threads": 0,
     "fit_every": 0,
+    "check_episodes": 0,
+    "check_from": 0,
+    "check_seed": 50_000,
 }
 _POS = Bounded(Scalar(int), 1)
 _UNIT = Bounded(Scalar(float), 0.0, 1.0)
@@ -89,6 +97,9 @@ DISTILL_SCHEMA = Table(
         "lr": Bounded(Scalar(float), 0.0, 1.0, low_open=True),
         "fit_threads": Bounded(Scalar(int), 0, 64),
         "fit_every": Bounded(Scalar(int), 0),
+        "check_episodes": Bounded(Scalar(int), 0),
+        "check_from": Bounded(Scalar(int), 0),
+        "check_seed": Bounded(Scalar(int), 0),
     }
 )
 
@@ -137,6 +148,22 @@ def complete_pipeline(config: dict[str, Any], where: Callable[[str], str]) -> No
             "must differ from eval.seed: the final evaluation's episodes must choose nothing"
         )
     distill = config["distill"]
+    first, n = int(config["eval"]["seed"]), int(config["eval"]["episodes"])
+    if distill["check_episodes"] and (
+        distill["check_seed"] < first + n
+        and first < distill["check_seed"] + distill["check_episodes"]
+    ):
+        raise PresetError(
+            f"{where('distill.check_seed')}: the student's validations (seeds "
+            f"{distill['check_seed']}-{distill['check_seed'] + distill['check_episodes'] - 1}) "
+            f"meet the final evaluation's ({first}-{first + n - 1}): the final evaluation's "
+            "episodes must choose nothing"
+        )
+    if distill["check_episodes"] and distill["check_from"] >= distill["iterations"]:
+        raise PresetError(
+            f"{where('distill.check_from')}: distill.check_from ({distill['check_from']}) "
+            f"must be a round, below distill.iterations ({distill['iterations']})"
+        )
     if distill["steps"] < distill["iterations"]:
         raise PresetError(
             f"{where('distill.steps')}: distill.steps ({distill['steps']}) must be at least "

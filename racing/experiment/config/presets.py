@@ -92,6 +92,7 @@ RESOLVED_ENV_KEYS = ("track", "observation", "action_space", "speed_range", "rew
 RUN_ENV_KEYS: dict[str, ValueRule] = {
     "object_features": Scalar(int),
     "object_features_view": Choice(("track", "camera")),
+    "object_features_horizon": Bounded(Scalar(float), 0.5, 50.0),
 }
 
 

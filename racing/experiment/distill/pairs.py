@@ -14,6 +14,7 @@ from typing import Any
 
 from racing.experiment.config.learner_registry import LEARNERS
 from racing.experiment.config.schema import PresetError
+from racing.experiment.runs.env_factory import object_features_horizon
 
 #: Env keys on which teacher and student must agree (the teacher drives the student's race).
 SAME_RACE = ("track", "num_cars", "action_space", "speed_range", "steering_range", "bots")
@@ -82,6 +83,12 @@ def check_pair(teacher: Mapping[str, Any], student: Mapping[str, Any]) -> None:
         raise PresetError(
             f"race distill: env.object_features_view differs between teacher ({t_view!r}) "
             f"and student ({s_view!r}): the student's value function starts from the teacher's"
+        )
+    t_far, s_far = (object_features_horizon(c) for c in (teacher, student))
+    if student["learner"].get("critic_obs") == "state" and t_k and t_far != s_far:
+        raise PresetError(
+            f"race distill: env.object_features_horizon differs between teacher ({t_far}) "
+            f"and student ({s_far}): the student's value function starts from the teacher's"
         )
 
 

@@ -24,6 +24,11 @@ at its budget, and its best validated policy is distilled): a teacher that laps 
 90,000 steps is not trained to 240,000. The validations' seeds never meet the final
 evaluation's, so the episodes that chose when to stop do not score the result.
 
+The student's DAgger rounds can be validated the same way (``distill.check_episodes``:
+:mod:`racing.experiment.distill.student_validation`): each round from
+``distill.check_from`` on drives the same random starts of its own, and the run's
+student is the round that ranks best, not simply the last.
+
 Resume (``race train --resume --out RUN``, after Ctrl-C or kill -9): a finished phase
 is kept; an interrupted teacher resumes from its last checkpoint (``race train
 --resume`` of RUN/teacher); an interrupted student phase restarts from its
@@ -53,6 +58,7 @@ from typing import Any
 from racing.experiment.config.presets import PresetError, dump_toml, load_preset
 from racing.experiment.distill.pairs import check_pair
 from racing.experiment.distill.student_run import distill_run, teacher_checkpoint
+from racing.experiment.distill.student_validation import StudentValidation
 from racing.experiment.distill.teacher_validation import TeacherValidation, validation_seed
 from racing.experiment.runs.env_factory import make_eval_env
 from racing.experiment.runs.eval_episodes import eval_scalars, run_evaluation
@@ -259,9 +265,12 @@ def pipeline_run(
             phase_say("student")("restarting DAgger from its first round")
         with timed(rec):
             summary = distill_run(t_ckpt, config, run.root, dcfg, overwrite=restart,
-                                  say=phase_say("student"))  # fmt: skip
+                                  say=phase_say("student"),
+                                  validation=StudentValidation.from_table(config["distill"]))  # fmt: skip
         rec.update(status="finished", env_steps=summary.env_steps,
                    dataset_size=summary.dataset_size, last_eval=summary.last_eval)  # fmt: skip
+        if summary.validation is not None:
+            rec["validation"] = summary.validation
         state.save()
 
     # 3. The final evaluation: random starts, eval.seed (never a validation's seed).

@@ -13,13 +13,13 @@ from typing import Any
 
 import torch
 
-from racing.envs.object_features import ObjectFeatures
+from racing.envs.object_features import HORIZON, ObjectFeatures
 from racing.envs.race_env import RaceEnv
 from racing.envs.stages import make_env
 from racing.experiment.config.learner_registry import LEARNERS
 from racing.experiment.distill.pair_setup import DistillSetup, PairInputs
 from racing.experiment.distill.pairs import object_features_view
-from racing.experiment.runs.env_factory import env_spec, make_eval_env
+from racing.experiment.runs.env_factory import env_spec, make_eval_env, object_features_horizon
 from racing.experiment.runs.episode_stats import (
     EpisodeRecords,
     EpisodeStats,
@@ -33,7 +33,7 @@ from robust_marl.algos.ppo import PPO, make_vector_env
 
 def make_distill_env(
     student: Mapping[str, Any], teacher_k: int, sink: list[dict[str, float]],
-    teacher_view: str = "track", processes: bool = False,
+    teacher_view: str = "track", processes: bool = False, teacher_horizon: float = HORIZON,
 ) -> Any:  # fmt: skip
     """The student's race as a vector env of observation "camera_state": the camera for
     the student, the state vector (+ the teacher's box features) for the teacher.
@@ -45,7 +45,9 @@ def make_distill_env(
     def bare() -> Any:
         env = make_env(stage, **opts)
         assert isinstance(env, RaceEnv)
-        return ObjectFeatures(env, teacher_k, view=teacher_view) if teacher_k > 0 else env
+        if teacher_k < 1:
+            return env
+        return ObjectFeatures(env, teacher_k, horizon=teacher_horizon, view=teacher_view)
 
     n = int(student["learner"]["num_envs"])
     if processes:
@@ -100,7 +102,8 @@ def single_car_setup(pair: PairInputs) -> DistillSetup:
     config, t_config = pair.config, pair.teacher_config
     t_k = int(t_config["env"].get("object_features", 0))
     processes = bool(config["train"].get("env_processes"))
-    venv = make_distill_env(config, t_k, pair.episodes, object_features_view(t_config), processes)
+    venv = make_distill_env(config, t_k, pair.episodes, object_features_view(t_config), processes,
+                            object_features_horizon(t_config))  # fmt: skip
     eval_env = make_eval_env(config, training=True)
     state_space = venv.single_observation_space.spaces["state"]
     teacher = LEARNERS["ppo"].restore(

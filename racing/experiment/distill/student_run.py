@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import json
+import shutil
 import time
 from collections.abc import Callable, Mapping
 from dataclasses import asdict, dataclass
@@ -35,6 +36,8 @@ from racing.experiment.distill.multi_car import derive_student, multicar_setup
 from racing.experiment.distill.pair_setup import PairInputs
 from racing.experiment.distill.pairs import check_pair, is_multi_agent
 from racing.experiment.distill.single_car import single_car_setup
+from racing.experiment.distill.student_validation import StudentValidation
+from racing.experiment.runs.env_factory import make_eval_env
 from racing.experiment.runs.eval_episodes import eval_scalars, eval_score, run_evaluation
 from racing.experiment.runs.plots import plot_curve
 from racing.experiment.runs.run_dir import CsvLog, RunPaths, best_or_last, prepare_run_dir
@@ -59,6 +62,8 @@ class DistillSummary:
     dataset_bytes: int
     last_eval: dict[str, float]
     best_eval: dict[str, float]
+    #: The rounds' validations and the round chosen (None: the student is the last round).
+    validation: dict[str, Any] | None = None
 
 
 def teacher_checkpoint(path: str | Path) -> tuple[Path, Path]:
@@ -115,10 +120,14 @@ def distill_run(
     init_from: str | Path | None = None,
     overwrite: bool = False,
     say: Callable[[str], None] = print,
+    validation: StudentValidation | None = None,
 ) -> DistillSummary:
     """Distil the teacher at ``teacher_path`` into a camera student run at ``run_dir``;
     ``init_from`` (a student run or checkpoint) continues from that student's
-    network instead of a fresh one (a new dataset, gathered where it drives)."""
+    network instead of a fresh one (a new dataset, gathered where it drives).
+    ``validation``: the rounds it validates choose the run's student (``last.pt`` and
+    ``best.pt``; :mod:`racing.experiment.distill.student_validation`); without, the
+    student is the last round and ``best.pt`` the best of the periodic evaluations."""
     t_cfg_path, t_ckpt = teacher_checkpoint(teacher_path)
     t_config = load_preset(t_cfg_path)
     config = without_pipeline(config)  # the student run is a plain camera run
@@ -129,6 +138,9 @@ def distill_run(
     episodes: list[dict[str, float]] = []
     make = multicar_setup if is_multi_agent(t_config) else single_car_setup
     setup = make(PairInputs(config, t_config, t_ckpt, dcfg, episodes, init_from))
+    check_env = None
+    if validation is not None:
+        check_env = make_eval_env({**config, "eval": {**config["eval"], "random_start": True}})
     try:
         student = setup.student
         say(
@@ -168,19 +180,9 @@ def distill_run(
             result = run_evaluation(student, setup.eval_env, n_eval, eval_seed, "camera")
             scalars = eval_scalars(result)
             row.update({f"eval/{k}": v for k, v in scalars.items()})
-            log.write(row)
             score = eval_score(result)
             state["last_eval"] = scalars
             setup.before_save()
-            # A tie goes to the later round: its student has fitted more of the states
-            # its own driving leads to (a short evaluation often ties at 100%).
-            if state["best"] is None or score >= state["best"]:
-                state["best"], state["best_eval"], state["best_step"] = (
-                    score,
-                    scalars,
-                    state["steps"],
-                )
-                student.save(run.best_checkpoint)
             student.save(run.checkpoint)
             say(
                 f"round {r.iteration} (beta {r.beta:.2f}): {state['steps']:,} steps, "
@@ -189,9 +191,34 @@ def distill_run(
                 f"{scalars['completion_pct']:.1f}%, laps {scalars['laps_completed_pct']:.0f}%, "
                 f"crashes {scalars['crashes']:.0f}"
             )
+            if validation is None:
+                # A tie goes to the later round: its student has fitted more of the states
+                # its own driving leads to (a short evaluation often ties at 100%).
+                if state["best"] is None or score >= state["best"]:
+                    state["best"], state["best_eval"], state["best_step"] = (
+                        score, scalars, state["steps"])  # fmt: skip
+                    student.save(run.best_checkpoint)
+            elif validation.due(r.iteration):
+                if validation.check(student, check_env, "camera", r.iteration, state["steps"]):
+                    student.save(run.best_checkpoint)
+                    state["best_eval"], state["best_step"] = (
+                        validation.checks[-1], state["steps"])  # fmt: skip
+                v = validation.checks[-1]
+                row.update({f"validation/{k}": float(v[k]) for k in scalars if k in v})
+                wins = f", wins {v['win_rate_pct']:.0f}%" if "win_rate_pct" in v else ""
+                say(
+                    f"round {r.iteration} validation: laps {v['laps_completed_pct']:.0f}% of "
+                    f"{validation.episodes} random starts{wins}, crashes {v['crashes']:.0f} "
+                    f"(best so far: round {validation.best_round})"
+                )
+            log.write(row)
 
         stack = int(config["env"]["frame_stack"])
         dagger(setup.env, "camera", setup.teacher, setup.regressor, dcfg, on_round, stack)
+        if validation is not None and validation.best_round is not None:
+            # The run's student is the round its validations chose.
+            shutil.copyfile(run.best_checkpoint, run.checkpoint)
+            say(f"the student is round {validation.best_round} (its validation ranks best)")
         seconds = time.perf_counter() - t0
         plot_curve(log.rows, run.curve, f"{config['name']} (distilled from {t_config['name']})")
         record = {
@@ -213,9 +240,13 @@ def distill_run(
             "dataset_size": state["size"],
             "dataset_bytes": state["bytes"],
             "distill": asdict(dcfg),
+            "validation": validation.record() if validation is not None else None,
         }
         run.status.write_text(json.dumps(record, indent=2) + "\n")
         return DistillSummary(run.root, state["steps"], seconds, state["size"], state["bytes"],
-                              state["last_eval"], state["best_eval"])  # fmt: skip
+                              state["last_eval"], state["best_eval"],
+                              validation.record() if validation is not None else None)  # fmt: skip
     finally:
         setup.close()
+        if check_env is not None:
+            check_env.close()

@@ -8,7 +8,7 @@ from typing import Any
 import gymnasium as gym
 
 from racing.envs.multicar_env import MultiCarRaceEnv
-from racing.envs.object_features import ObjectFeatures
+from racing.envs.object_features import HORIZON, ObjectFeatures
 from racing.envs.race_env import RaceEnv
 from racing.envs.stages import make_env, make_parallel_env
 from racing.experiment.config.learner_registry import LEARNERS
@@ -149,4 +149,11 @@ def with_object_features(config: Mapping[str, Any], env: RaceEnv) -> Any:
     view = str(config["env"].get("object_features_view", "track"))
     # A camera-only env (a privileged-critic run acting) has no state to extend.
     sees_state = env.observation_name in ("state", "camera_state")
-    return ObjectFeatures(env, k, view=view) if k > 0 and sees_state else env
+    if k < 1 or not sees_state:
+        return env
+    return ObjectFeatures(env, k, horizon=object_features_horizon(config), view=view)
+
+
+def object_features_horizon(config: Mapping[str, Any]) -> float:
+    """How far ahead (metres) a config's box features look (``env.object_features_horizon``)."""
+    return float(config["env"].get("object_features_horizon", HORIZON))
