@@ -38,7 +38,7 @@ from racing.experiment.distill.pairs import check_pair, is_multi_agent
 from racing.experiment.distill.single_car import single_car_setup
 from racing.experiment.distill.student_validation import StudentValidation
 from racing.experiment.runs.env_factory import make_eval_env
-from racing.experiment.runs.eval_episodes import eval_scalars, eval_score, run_evaluation
+from racing.experiment.runs.eval_episodes import eval_scalars, run_evaluation
 from racing.experiment.runs.plots import plot_curve
 from racing.experiment.runs.run_dir import CsvLog, RunPaths, best_or_last, prepare_run_dir
 from robust_marl.algos.distill import DAggerConfig, RoundReport, dagger
@@ -127,7 +127,7 @@ def distill_run(
     network instead of a fresh one (a new dataset, gathered where it drives).
     ``validation``: the rounds it validates choose the run's student (``last.pt`` and
     ``best.pt``; :mod:`racing.experiment.distill.student_validation`); without, the
-    student is the last round and ``best.pt`` the best of the periodic evaluations."""
+    student (``last.pt`` and ``best.pt`` alike) is the last round."""
     t_cfg_path, t_ckpt = teacher_checkpoint(teacher_path)
     t_config = load_preset(t_cfg_path)
     config = without_pipeline(config)  # the student run is a plain camera run
@@ -150,7 +150,7 @@ def distill_run(
         log = CsvLog(run.metrics)
         n_eval = int(config["train"]["eval_episodes"])
         eval_seed = int(config["eval"]["seed"])
-        state: dict[str, Any] = {"steps": 0, "rows": 0, "best": None, "best_eval": {},
+        state: dict[str, Any] = {"steps": 0, "rows": 0, "best_eval": {},
                                  "last_eval": {}, "best_step": -1, "size": 0,
                                  "bytes": 0}  # fmt: skip
         t0 = time.perf_counter()
@@ -180,7 +180,6 @@ def distill_run(
             result = run_evaluation(student, setup.eval_env, n_eval, eval_seed, "camera")
             scalars = eval_scalars(result)
             row.update({f"eval/{k}": v for k, v in scalars.items()})
-            score = eval_score(result)
             state["last_eval"] = scalars
             setup.before_save()
             student.save(run.checkpoint)
@@ -192,12 +191,12 @@ def distill_run(
                 f"crashes {scalars['crashes']:.0f}"
             )
             if validation is None:
-                # A tie goes to the later round: its student has fitted more of the states
-                # its own driving leads to (a short evaluation often ties at 100%).
-                if state["best"] is None or score >= state["best"]:
-                    state["best"], state["best_eval"], state["best_step"] = (
-                        score, scalars, state["steps"])  # fmt: skip
-                    student.save(run.best_checkpoint)
+                # Without validations the run's student is its last round, best.pt too:
+                # the periodic evaluation's few episodes cannot rank the rounds (one
+                # run's best of them crashed in 6 of 60 starts, its last round in none),
+                # and --init-from, race export and race eval --best take best.pt.
+                state["best_eval"], state["best_step"] = scalars, state["steps"]
+                student.save(run.best_checkpoint)
             elif validation.due(r.iteration):
                 if validation.check(student, check_env, "camera", r.iteration, state["steps"]):
                     student.save(run.best_checkpoint)
