@@ -11,7 +11,11 @@ in the unit action box ([-1, 1]; steering first, then speed):
   range every step sets its student a target whose phase two frames barely show;
 * ``smoothed_error``: |EMA(student) - EMA(teacher)| (EMA weight 0.4), the error
   left at low frequency;
-* ``teacher_saturated``: share of the teacher's actions at the box's edge.
+* ``teacher_saturated``: share of the teacher's actions at the box's edge;
+* ``by_box_distance`` (a teacher with box features): ``student_error`` and the share of
+  steps, by how far ahead the nearest box the teacher is told of stands (metres; "none":
+  no box listed). Where the teacher begins to steer round a box, the student's error is
+  several times its error elsewhere.
 
     python -m experiments.imitation_gap TEACHER_RUN STUDENT_RUN [--steps 600] [--best]
 """
@@ -30,6 +34,7 @@ from racing.experiment.config.learner_registry import LEARNERS
 from racing.experiment.config.presets import load_preset
 from racing.experiment.distill.single_car import build_student, make_distill_env
 from racing.experiment.distill.student_run import teacher_checkpoint
+from racing.experiment.runs.env_factory import object_features_horizon
 from racing.experiment.runs.run_dir import find_run
 from robust_marl.common.nets import ActionScaler
 
@@ -59,15 +64,19 @@ def main() -> None:
     s_cfg = load_preset(s_cfg_path)
     k = int(t_cfg["env"].get("object_features", 0))
     view = str(t_cfg["env"].get("object_features_view", "track"))
-    venv = make_distill_env(s_cfg, k, [], view)
+    horizon = object_features_horizon(t_cfg)
+    venv = make_distill_env(s_cfg, k, [], view, teacher_horizon=horizon)
     space = venv.single_observation_space.spaces["state"]
     teacher = LEARNERS["ppo"].restore(t_ckpt, (space, venv.single_action_space))
     student = build_student(s_cfg, venv)
     LEARNERS["ppo"].warm_start(student, s_ckpt)
     scaler = ActionScaler(venv.single_action_space)
     obs, _ = venv.reset(seed=args.seed)
-    t_rows, s_rows = [], []
+    t_rows, s_rows, near_rows = [], [], []
     for _ in range(args.steps):
+        if k:  # the nearest listed box: (distance / horizon, lateral, present) first
+            first = obs["state"][:, -3 * k :].reshape(len(obs["state"]), k, 3)[:, 0]
+            near_rows.append(np.where(first[:, 2] > 0, first[:, 0] * horizon, np.inf))
         with torch.no_grad():
             t = teacher.net.mean_action(torch.as_tensor(obs["state"], dtype=torch.float32))
             s = student.net.mean_action(torch.as_tensor(obs["camera"]))
@@ -88,7 +97,26 @@ def main() -> None:
         "student_jitter": per_dim(np.abs(np.diff(S, axis=0))),
         "smoothed_error": per_dim(np.abs(ema(S) - ema(T))),
         "teacher_saturated": per_dim((np.abs(T) > 0.999).astype(float)),
+        "by_box_distance": by_box_distance(np.array(near_rows), np.abs(S - T), horizon) if k else [],
     }))  # fmt: skip
+
+
+def by_box_distance(
+    near: NDArray[Any], error: NDArray[Any], horizon: float
+) -> list[dict[str, Any]]:
+    """Mean error per action and share of steps, by the nearest listed box's distance
+    (``near``: (steps, envs) metres, inf where no box is listed): 1 m bins (the first
+    one also holds a box just behind the car's centre), then "none"."""
+    top = int(np.ceil(horizon))
+    bins = [(-np.inf if lo == 0 else float(lo), float(lo + 1)) for lo in range(top)]
+    rows = []
+    for (lo, hi), label in [*zip(bins, [f"{b}-{b + 1}" for b in range(top)], strict=True),
+                            ((np.inf, np.inf), "none")]:  # fmt: skip
+        m = np.isinf(near) if label == "none" else (near >= lo) & (near < hi)
+        if m.any():
+            rows.append({"box_m": label, "share": round(float(m.mean()), 4),
+                         "student_error": [round(float(v), 4) for v in error[m].mean(0)]})  # fmt: skip
+    return rows
 
 
 if __name__ == "__main__":
