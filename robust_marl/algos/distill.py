@@ -80,6 +80,12 @@ class DAggerConfig:
     #: student drives a chunk behind its data: :mod:`robust_marl.algos.distill_fitter`.
     fit_every: int = 0
     fit_in_process: bool = True
+    #: The student of the last round is the mean of the weights fitted by the last
+    #: ``average_rounds`` rounds (1: the last round's own). The rounds' students of one
+    #: run differ by several crashes in 60 starts; a mean of nearby points of one
+    #: optimisation path (Izmailov et al. 2018, stochastic weight averaging) is a
+    #: smoother fit than any one of them.
+    average_rounds: int = 1
 
     def __post_init__(self) -> None:
         for name in ("iterations", "steps_per_iteration", "batch_size"):
@@ -95,6 +101,11 @@ class DAggerConfig:
             raise ConfigError(
                 "DAggerConfig: fit_every fits beside the env steps on one thread, fit_threads "
                 "sets the threads of a fit after each round: set one of them"
+            )
+        if not 1 <= self.average_rounds <= self.iterations:
+            raise ConfigError(
+                f"DAggerConfig.average_rounds must be in [1, iterations = {self.iterations}], "
+                f"got {self.average_rounds}"
             )
         if self.updates_per_sample <= 0 or self.lr <= 0:
             raise ConfigError("DAggerConfig: updates_per_sample and lr must be > 0")
@@ -358,6 +369,7 @@ def dagger(
         return max(1, round(cfg.updates_per_sample * n / cfg.batch_size))
 
     beside = make_chunk_fit(regressor, data, cfg.fit_in_process) if cfg.fit_every else None
+    averaged = WeightAverage(regressor.params)
     chunk: list[Rows] = []  # rows gathered since the last chunk went to be fitted
     unfitted = 0
     try:
@@ -403,6 +415,10 @@ def dagger(
                 loss = float(np.mean(losses)) if losses else float("nan")
             else:
                 loss = regressor.fit(data, updates_for(samples)) if len(data) else float("nan")
+            if it >= cfg.iterations - cfg.average_rounds:
+                averaged.add()
+                if it == cfg.iterations - 1:
+                    averaged.apply()  # the last round's report and evaluation see the mean
             if on_round is not None:
                 on_round(
                     RoundReport(
@@ -425,6 +441,30 @@ def dagger(
     return data
 
 
+class WeightAverage:
+    """A running mean of a set of parameters' values, written back by :meth:`apply`."""
+
+    def __init__(self, params: Sequence[nn.Parameter]) -> None:
+        self.params = list(params)
+        self.sums = [torch.zeros_like(p, dtype=torch.float64) for p in self.params]
+        self.count = 0
+
+    def add(self) -> None:
+        """Add the parameters' current values to the mean."""
+        with torch.no_grad():
+            for total, p in zip(self.sums, self.params, strict=True):
+                total += p.detach().double()
+        self.count += 1
+
+    def apply(self) -> None:
+        """Set the parameters to the mean of the values added (one value: unchanged)."""
+        if self.count < 2:
+            return
+        with torch.no_grad():
+            for total, p in zip(self.sums, self.params, strict=True):
+                p.copy_((total / self.count).to(p.dtype))
+
+
 def _active(info: Mapping[str, Any], num: int) -> NDArray[np.bool_]:
     """Which streams are in play (``info["active"]``; all of them when absent)."""
     if isinstance(info, Mapping) and "active" in info:
@@ -438,6 +478,7 @@ __all__ = [
     "Regressor",
     "RoundReport",
     "Teacher",
+    "WeightAverage",
     "dagger",
     "regression_loss",
 ]

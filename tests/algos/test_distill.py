@@ -162,3 +162,46 @@ def test_sub_envs_in_processes_give_the_one_process_student() -> None:
     assert np.array_equal(data_sync.observations(rows), data_async.observations(rows))
     assert err_sync == err_async
     assert err_sync < 0.15, err_sync  # it learned (held-out states)
+
+
+def _rounds(
+    average: int, fit_every: int = 0
+) -> tuple[list[list[torch.Tensor]], list[torch.Tensor]]:
+    """Each round's policy weights as its report sees them, and the final ones."""
+    torch.manual_seed(0)
+    env = make_vector_env([SlideEnv] * 2)
+    cfg = PPOConfig(
+        critic_obs="state", cnn=CNNSpec(channels=(8,), kernels=(3,), strides=(2,), out_dim=32)
+    )
+    net = PPO.from_env(env, cfg).net
+    params = [*net.pi_encoder.parameters(), *net.pi_head.parameters()]
+    dcfg = DAggerConfig(iterations=3, steps_per_iteration=128, batch_size=32, lr=3e-3,
+                        average_rounds=average, fit_every=fit_every)  # fmt: skip
+    seen: list[list[torch.Tensor]] = []
+    dagger(env, "camera", teacher, Regressor(net.mean_action, params, dcfg), dcfg,
+           lambda _: seen.append([p.detach().clone() for p in params]), frame_stack=2)  # fmt: skip
+    env.close()
+    return seen, [p.detach().clone() for p in params]
+
+
+@pytest.mark.parametrize("fit_every", [0, 64])
+def test_the_last_rounds_student_is_the_mean_of_the_last_rounds_fits(fit_every: int) -> None:
+    plain, last = _rounds(average=1, fit_every=fit_every)
+    mean, final = _rounds(average=2, fit_every=fit_every)
+    # The same rounds up to the last one, whose student (report and weights) is the mean
+    # of the last two rounds' fits.
+    assert all(
+        torch.equal(a, b) for a, b in zip(plain[0] + plain[1], mean[0] + mean[1], strict=True)
+    )
+    assert all(torch.equal(a, b) for a, b in zip(plain[2], last, strict=True))
+    for m, r1, r2, f in zip(mean[2], plain[1], plain[2], final, strict=True):
+        assert torch.allclose(m, (r1.double() + r2.double()).div(2).float(), atol=1e-7)
+        assert torch.equal(m, f)
+    assert not all(torch.equal(a, b) for a, b in zip(final, last, strict=True))
+
+
+def test_average_rounds_outside_one_to_iterations_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"average_rounds must be in \[1, iterations = 3\]"):
+        DAggerConfig(iterations=3, average_rounds=4)
+    with pytest.raises(ConfigError, match="average_rounds"):
+        DAggerConfig(iterations=3, average_rounds=0)

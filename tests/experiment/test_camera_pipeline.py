@@ -189,6 +189,8 @@ def test_a_teacher_that_cannot_see_what_the_student_needs_is_refused(
         (["teacher.check_laps_pct=101"], "teacher.check_laps_pct must be"),
         (["teacher.check_crashes=-1"], "teacher.check_crashes must be"),
         (["teacher.check_wins_pct=120"], "teacher.check_wins_pct must be"),
+        (["distill.average_rounds=9"], "must be at most distill.iterations"),
+        (["distill.average_rounds=2", "distill.check_episodes=20"], "set one of them"),
     ],
 )
 def test_bad_pipeline_tables_are_one_line(sets_: list[str], needle: str) -> None:
@@ -279,6 +281,10 @@ def test_distill_fit_every_reaches_dagger_and_a_negative_one_is_one_line() -> No
 
     assert dagger_config(load_preset("stage1_camera")).fit_every == 1024
     assert dagger_config(load_preset("stage1_camera", ["distill.fit_every=0"])).fit_every == 0
+    assert (
+        dagger_config(load_preset("stage1_camera", ["distill.average_rounds=3"])).average_rounds
+        == 3
+    )
     with pytest.raises(PresetError, match=r"distill\.fit_every must be >= 0"):
         load_preset("stage1_camera", ["distill.fit_every=-1"])
 

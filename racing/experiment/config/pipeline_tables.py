@@ -29,6 +29,7 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
                                       # round is the student (0: the last round is)
     check_from = 0                    # the first round validated (from 0)
     check_seed = 50_000               # the validations' starts: seeds from 50_000
+    average_rounds = 1                # the student: the mean weights of the last N rounds
 
 The validations' seeds (the teacher's and the student's) must not reach the final
 evaluation's, ``eval.seed`` to ``eval.seed + eval.episodes - 1``: the pipeline's
@@ -68,6 +69,7 @@ DISTILL_DEFAULTS: dict[str, Any] = {
     "check_episodes": 0,
     "check_from": 0,
     "check_seed": 50_000,
+    "average_rounds": 1,
 }
 _POS = Bounded(Scalar(int), 1)
 _UNIT = Bounded(Scalar(float), 0.0, 1.0)
@@ -100,6 +102,7 @@ DISTILL_SCHEMA = Table(
         "check_episodes": Bounded(Scalar(int), 0),
         "check_from": Bounded(Scalar(int), 0),
         "check_seed": Bounded(Scalar(int), 0),
+        "average_rounds": _POS,
     }
 )
 
@@ -163,6 +166,17 @@ def complete_pipeline(config: dict[str, Any], where: Callable[[str], str]) -> No
         raise PresetError(
             f"{where('distill.check_from')}: distill.check_from ({distill['check_from']}) "
             f"must be a round, below distill.iterations ({distill['iterations']})"
+        )
+    if distill["average_rounds"] > distill["iterations"]:
+        raise PresetError(
+            f"{where('distill.average_rounds')}: distill.average_rounds "
+            f"({distill['average_rounds']}) must be at most distill.iterations "
+            f"({distill['iterations']})"
+        )
+    if distill["average_rounds"] > 1 and distill["check_episodes"]:
+        raise PresetError(
+            f"{where('distill.average_rounds')}: distill.average_rounds > 1 makes a student no "
+            "round was, and distill.check_episodes chooses one of the rounds: set one of them"
         )
     if distill["steps"] < distill["iterations"]:
         raise PresetError(

@@ -121,6 +121,7 @@ def dagger_config(config: Mapping[str, Any]) -> DAggerConfig:
         seed=int(config["seed"]),
         fit_threads=int(d["fit_threads"]),
         fit_every=int(d["fit_every"]),
+        average_rounds=int(d["average_rounds"]),
     )
 
 
