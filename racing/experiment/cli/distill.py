@@ -99,10 +99,10 @@ def run(args: argparse.Namespace) -> int:
     if summary.best_eval:
         ev = summary.best_eval
         print(
-            f"best evaluation: completion {ev['completion_pct']:.1f}%, "
+            f"the student's last evaluation: completion {ev['completion_pct']:.1f}%, "
             f"laps completed {ev['laps_completed_pct']:.0f}%, crashes {ev['crashes']:.0f}"
         )
-    print(f"next: race eval {out} --best --episodes 20 --random-start")
+    print(f"next: race eval {out} --episodes 20 --random-start")
     print(
         f"      race train --preset {out / 'config.toml'} --init-from {out / 'checkpoints' / 'best.pt'}"
     )
