@@ -81,10 +81,9 @@ class DAggerConfig:
     fit_every: int = 0
     fit_in_process: bool = True
     #: The student of the last round is the mean of the weights fitted by the last
-    #: ``average_rounds`` rounds (1: the last round's own). The rounds' students of one
-    #: run differ by several crashes in 60 starts; a mean of nearby points of one
-    #: optimisation path (Izmailov et al. 2018, stochastic weight averaging) is a
-    #: smoother fit than any one of them.
+    #: ``average_rounds`` rounds (1: the last round's own): the rounds' students are
+    #: nearby points of one optimisation path that drive differently, and their mean
+    #: (stochastic weight averaging, Izmailov et al. 2018) is a fit of its own.
     average_rounds: int = 1
 
     def __post_init__(self) -> None:

@@ -192,9 +192,9 @@ def distill_run(
             )
             if validation is None:
                 # Without validations the run's student is its last round, best.pt too:
-                # the periodic evaluation's few episodes cannot rank the rounds (one
-                # run's best of them crashed in 6 of 60 starts, its last round in none),
-                # and --init-from, race export and race eval --best take best.pt.
+                # the periodic evaluation's few episodes cannot rank the rounds
+                # (docs/results/stage1_student_crashes.md), and --init-from, race export
+                # and race eval --best take best.pt.
                 state["best_eval"], state["best_step"] = scalars, state["steps"]
                 student.save(run.best_checkpoint)
             elif validation.due(r.iteration):

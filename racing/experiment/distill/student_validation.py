@@ -1,9 +1,9 @@
 """Which DAgger round is the student: validations on random starts of their own.
 
 A DAgger round's student is fitted to more data than the round before it, yet it is
-not always the better driver: the rounds' students of one run differ by several
-crashes in 60 random starts, and the few episodes of a run's periodic evaluation
-(three at stage 1) cannot tell them apart, since most of them lap all three.
+not always the better driver, and the few episodes of a run's periodic evaluation
+(three at stage 1) cannot tell the rounds apart: most of them lap all three
+(docs/results/stage1_student_crashes.md).
 With ``distill.check_episodes = n`` every round from ``distill.check_from`` on
 drives the same ``n`` random starts (episode seeds from ``distill.check_seed``;
 the same starts for every round, so two rounds are compared on equal terms), and
