@@ -85,6 +85,12 @@ class DAggerConfig:
     #: nearby points of one optimisation path that drive differently, and their mean
     #: (stochastic weight averaging, Izmailov et al. 2018) is a fit of its own.
     average_rounds: int = 1
+    #: Standard deviation of Gaussian noise added to every executed action during
+    #: the gathering (unit action box, clipped to it), whoever drives; the labels
+    #: stay the teacher's noise-free actions. The disturbed trajectories visit states
+    #: just off the student's own path, each labelled with the teacher's way back
+    #: (DART, Laskey et al. 2017). 0: no noise, and no random draws for it.
+    action_noise: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("iterations", "steps_per_iteration", "batch_size"):
@@ -108,6 +114,10 @@ class DAggerConfig:
             )
         if self.updates_per_sample <= 0 or self.lr <= 0:
             raise ConfigError("DAggerConfig: updates_per_sample and lr must be > 0")
+        if not 0.0 <= self.action_noise <= 1.0:
+            raise ConfigError(
+                f"DAggerConfig.action_noise must be in [0, 1], got {self.action_noise}"
+            )
 
     def beta(self, iteration: int) -> float:
         """Probability that the teacher's action is executed in round ``iteration``."""
@@ -390,6 +400,9 @@ def dagger(
                 taught += int(use_teacher[live].sum())
                 samples += len(live)
                 act = np.where(use_teacher[:, None], labels, own)
+                if cfg.action_noise:
+                    noise = rng.normal(0.0, cfg.action_noise, act.shape).astype(np.float32)
+                    act = np.clip(act + noise, -1.0, 1.0)
                 obs, _, _, _, info = env.step(scaler.to_env(act))
                 active = _active(info, num)
                 if beside is not None:

@@ -205,3 +205,57 @@ def test_average_rounds_outside_one_to_iterations_is_refused() -> None:
         DAggerConfig(iterations=3, average_rounds=4)
     with pytest.raises(ConfigError, match="average_rounds"):
         DAggerConfig(iterations=3, average_rounds=0)
+
+
+class RecordingSlide(SlideEnv):
+    """SlideEnv that keeps the observed state and the executed action of each step."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.steps: list[tuple[float, float]] = []
+
+    def step(self, action: np.ndarray) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        self.steps.append((self.x, float(action[0])))
+        return super().step(action)
+
+
+def _teacher_driven(noise: float, seed: int = 0) -> tuple[np.ndarray, FrameDataset]:
+    """One behaviour-cloning round (the teacher drives): (state, executed action) rows."""
+    env = make_vector_env([RecordingSlide] * 2)
+    cnn = CNNSpec(channels=(8,), kernels=(3,), strides=(2,), out_dim=32)
+    net = PPO.from_env(env, PPOConfig(critic_obs="state", cnn=cnn)).net
+    dcfg = DAggerConfig(iterations=1, steps_per_iteration=2000, action_noise=noise, seed=seed)
+    params = [*net.pi_encoder.parameters(), *net.pi_head.parameters()]
+    data = dagger(env, "camera", teacher, Regressor(net.mean_action, params, dcfg), dcfg,
+                  frame_stack=2)  # fmt: skip
+    # Row 2 i + j of the dataset is sub-env j's step i: interleave the sub-envs' records.
+    steps = np.stack([np.array(sub.unwrapped.steps) for sub in env.envs], axis=1).reshape(-1, 2)
+    env.close()
+    return steps, data
+
+
+def test_action_noise_disturbs_the_executed_actions_not_the_labels() -> None:
+    clean, clean_data = _teacher_driven(0.0)
+    noisy, noisy_data = _teacher_driven(0.3)
+    # Without noise the teacher's action is executed as it is.
+    np.testing.assert_allclose(clean[:, 1], -clean[:, 0], atol=1e-6)
+    # With it, the executed action is the teacher's plus N(0, 0.3), clipped to the box.
+    residual = noisy[:, 1] - (-noisy[:, 0])
+    inside = np.abs(noisy[:, 1]) < 1.0
+    assert np.all(np.abs(noisy[:, 1]) <= 1.0)
+    assert abs(float(np.std(residual[inside])) - 0.3) < 0.03, np.std(residual[inside])
+    assert abs(float(np.mean(residual[inside]))) < 0.03
+    # The labels stay the teacher's noise-free actions of the states it saw.
+    assert len(noisy_data) == len(clean_data) == len(noisy) == 2000
+    labels = noisy_data.targets(np.arange(len(noisy_data)))[:, 0]
+    np.testing.assert_allclose(labels, -noisy[:, 0], atol=1e-6)
+    # Same seed, same noise.
+    again, _ = _teacher_driven(0.3)
+    assert np.array_equal(again, noisy)
+
+
+def test_action_noise_outside_zero_to_one_is_refused() -> None:
+    with pytest.raises(ConfigError, match=r"action_noise must be in \[0, 1\], got -0.1"):
+        DAggerConfig(action_noise=-0.1)
+    with pytest.raises(ConfigError, match="action_noise"):
+        DAggerConfig(action_noise=1.5)

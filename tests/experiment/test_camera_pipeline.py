@@ -191,6 +191,7 @@ def test_a_teacher_that_cannot_see_what_the_student_needs_is_refused(
         (["teacher.check_wins_pct=120"], "teacher.check_wins_pct must be"),
         (["distill.average_rounds=9"], "must be at most distill.iterations"),
         (["distill.average_rounds=2", "distill.check_episodes=20"], "set one of them"),
+        (["distill.action_noise=1.5"], "distill.action_noise must be"),
     ],
 )
 def test_bad_pipeline_tables_are_one_line(sets_: list[str], needle: str) -> None:
@@ -285,6 +286,9 @@ def test_distill_fit_every_reaches_dagger_and_a_negative_one_is_one_line() -> No
         dagger_config(load_preset("stage1_camera", ["distill.average_rounds=3"])).average_rounds
         == 3
     )
+    assert dagger_config(load_preset("stage1_camera")).action_noise == 0.0
+    noisy = load_preset("stage1_camera", ["distill.action_noise=0.1"])
+    assert dagger_config(noisy).action_noise == 0.1
     with pytest.raises(PresetError, match=r"distill\.fit_every must be >= 0"):
         load_preset("stage1_camera", ["distill.fit_every=-1"])
 

@@ -30,6 +30,7 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
     check_from = 0                    # the first round validated (from 0)
     check_seed = 50_000               # the validations' starts: seeds from 50_000
     average_rounds = 1                # the student: the mean weights of the last N rounds
+    action_noise = 0.0                # std of noise on the executed actions while gathering
 
 The validations' seeds (the teacher's and the student's) must not reach the final
 evaluation's, ``eval.seed`` to ``eval.seed + eval.episodes - 1``: the pipeline's
@@ -70,6 +71,7 @@ DISTILL_DEFAULTS: dict[str, Any] = {
     "check_from": 0,
     "check_seed": 50_000,
     "average_rounds": 1,
+    "action_noise": 0.0,
 }
 _POS = Bounded(Scalar(int), 1)
 _UNIT = Bounded(Scalar(float), 0.0, 1.0)
@@ -103,6 +105,7 @@ DISTILL_SCHEMA = Table(
         "check_from": Bounded(Scalar(int), 0),
         "check_seed": Bounded(Scalar(int), 0),
         "average_rounds": _POS,
+        "action_noise": _UNIT,
     }
 )
 

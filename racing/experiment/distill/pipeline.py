@@ -122,6 +122,7 @@ def dagger_config(config: Mapping[str, Any]) -> DAggerConfig:
         fit_threads=int(d["fit_threads"]),
         fit_every=int(d["fit_every"]),
         average_rounds=int(d["average_rounds"]),
+        action_noise=float(d["action_noise"]),
     )
 
 
