@@ -5,7 +5,7 @@ camera and once with ``--set env.camera.renderer=tiny`` (PyBullet's TinyRenderer
 the reference); it prints both summaries and, per car, the TinyRenderer figure minus
 the fast-camera one (laps completed %, completion %, win rate %) as JSON::
 
-    .venv/bin/python -m benchmarks.renderer_transfer runs/stage3_camera --best \\
+    .venv/bin/python -m benchmarks.renderer_transfer runs/stage3_camera_mappo --best \\
         --episodes 20 --random-start
 
 The same without this tool: ``race eval RUN --set env.camera.renderer=tiny``.

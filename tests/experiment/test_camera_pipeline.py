@@ -18,7 +18,7 @@ import pytest
 from racing.experiment.cli.main import main
 from racing.experiment.config.presets import PresetError, load_preset
 from robust_marl.common.checkpoint import load_checkpoint
-from tests.budgets import TINY_PPO, sets
+from tests.budgets import TINY_MADDPG, TINY_PPO, sets
 from tests.paths import REPO
 
 pytestmark = pytest.mark.slow
@@ -88,6 +88,37 @@ def test_one_command_gives_a_student_run_with_both_phases_timed(
     assert main([*args, *sets(tiny())]) == 2
     assert "already holds a run" in capsys.readouterr().err
     assert main(["train", "--resume", "--out", str(out), "--no-progress"]) == 0
+
+
+@pytest.mark.parametrize(
+    ("preset", "learner"), [("stage3_camera", "maddpg"), ("stage3_robust_camera", "robust_maddpg")]
+)
+def test_a_two_car_teacher_gives_one_camera_student_per_car_in_one_command(
+    preset: str, learner: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A (robust) MATD3 state teacher, validated on two-car races, then a camera actor
+    per car distilled from that car's teacher actor, then the evaluation."""
+    out = tmp_path / "run"
+    teacher = [*TINY_MADDPG, "env.track=oval", "train.eval_every=0"]
+    tiny3 = ["env.track=oval", "env.max_steps=60", "eval.max_steps=30", "eval.episodes=2",
+             "train.eval_episodes=1", "learner.buffer_size=1000", "distill.steps=128",
+             "distill.iterations=2", "distill.batch_size=32", "teacher.total_steps=160",
+             "teacher.check_every=80", "teacher.check_episodes=1",
+             "teacher.set=" + json.dumps(teacher)]  # fmt: skip
+    args = ["train", "--preset", preset, "--out", str(out), "--no-progress"]
+    assert main([*args, *sets(tiny3)]) == 0
+    printed = capsys.readouterr().out
+    assert "[1/3 teacher]" in printed and "[3/3 eval]" in printed
+    status = json.loads((out / "run.json").read_text())
+    assert status["status"] == "finished" and status["made_by"] == "camera_pipeline"
+    assert [c["step"] for c in status["phases"]["teacher"]["checks"]] == [80, 160]
+    config = tomllib.loads((out / "config.toml").read_text())
+    assert config["learner"]["name"] == learner and config["env"]["observation"] == "camera"
+    mods = load_checkpoint(out / "checkpoints" / "last.pt")["state"]["modules"]
+    assert {"actor/car_0", "actor/car_1"} <= set(mods)
+    final = json.loads((out / "eval" / "eval.json").read_text())
+    assert set(final["summary"]) == {"car_0", "car_1"} and final["random_start"] is True
+    assert final["summary"]["car_1"]["episodes"] == 2
 
 
 def _start(out: Path, extra: list[str]) -> subprocess.Popen[bytes]:
@@ -241,7 +272,13 @@ def test_validation_episodes_that_reach_the_final_evaluations_are_one_line() -> 
 def test_every_camera_preset_that_distils_names_a_teacher_that_can_teach_it() -> None:
     from racing.experiment.distill.pipeline import check_teacher
 
-    for name in ("stage1_camera", "stage1_camera_pool", "stage2_camera"):
+    for name in (
+        "stage1_camera",
+        "stage1_camera_pool",
+        "stage2_camera",
+        "stage3_camera",
+        "stage3_robust_camera",
+    ):
         config = load_preset(name)
         assert config["teacher"]["preset"] and config["distill"]["steps"] > 0
         check_teacher(config)  # raises on a pair check_pair refuses

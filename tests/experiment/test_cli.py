@@ -35,7 +35,7 @@ PRESETS = {
     "stage2_camera_ppo": TINY_PPO,
     "stage3_multicar_maddpg": TINY_MADDPG,
     "stage3_multicar_robust": TINY_MADDPG,
-    "stage3_camera": TINY_MADDPG,
+    "stage3_camera_matd3": TINY_MADDPG,
     "stage3_camera_mappo": TINY_MAPPO,
 }
 

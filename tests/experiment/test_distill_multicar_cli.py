@@ -62,7 +62,7 @@ def test_a_matd3_camera_student_and_refused_pairs(
     teacher: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     student = tmp_path / "matd3"
-    args = ["distill", "--teacher", str(teacher), "--preset", "stage3_camera"]
+    args = ["distill", "--teacher", str(teacher), "--preset", "stage3_camera_matd3"]
     tiny = ["--steps", "64", "--iterations", "1", *sets([*TINY, "learner.buffer_size=1000"])]
     assert main([*args, "--out", str(student), *tiny]) == 0
     # The camera actors were distilled; their targets follow them (ready for RL).

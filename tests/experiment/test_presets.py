@@ -23,8 +23,10 @@ SHIPPED = [
     "stage3_multicar_robust",
     "stage2_camera",
     "stage3_camera",
+    "stage3_camera_matd3",
     "stage3_camera_mappo",
     "stage3_robust_camera",
+    "stage3_robust_camera_matd3",
 ]
 
 

@@ -22,7 +22,7 @@ The student mirrors the teacher's actor sharing: a MADDPG teacher has one actor
 per car, so each car gets its own camera student (``share_actor = false``); a
 MAPPO teacher with a shared actor gives a shared student (one batched forward
 pass for all cars). Any multi-agent camera preset may be the student instead
-(``--preset stage3_camera`` is MATD3 with camera actors and critics on
+(``--preset stage3_camera_matd3`` is MATD3 with camera actors and critics on
 ``state()``); its critics start from the teacher's when they read the same input.
 """
 
