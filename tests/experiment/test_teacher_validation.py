@@ -41,7 +41,7 @@ def laps(monkeypatch: pytest.MonkeyPatch) -> dict[int, float]:
     monkeypatch.setattr(tv, "run_evaluation", lambda learner, env, n, seed, obs: seed)
     monkeypatch.setattr(
         tv,
-        "eval_scalars",
+        "validation_scalars",
         lambda seed: {
             "laps_completed_pct": table.get(seed, 0.0),
             "crashes": 0.0,
@@ -133,3 +133,38 @@ def test_without_a_run_of_passes_the_best_validation_is_kept(
     best = [step for path, step in learner.saved if path == tmp_path / "b.pt"]
     assert best == [100, 200, 400]  # each new best; a tie goes to the later policy
     assert cb.best_step == 400
+
+
+def _outcome(finished: bool, crashes: int, completion: float, position: int = 1) -> Any:
+    from racing.experiment.runs.eval_episodes import EpisodeOutcome
+
+    return EpisodeOutcome(completion_pct=completion, race_finished=finished,
+                          race_time=6.0 if finished else None, offtrack=0, crashes=crashes,
+                          status="lap_complete" if finished else "crashed", position=position,
+                          overtakes=0, num_cars=2, ret=1.0, steps=90)  # fmt: skip
+
+
+def test_two_learner_cars_are_judged_by_the_weakest_car_and_every_crash() -> None:
+    from racing.experiment.runs.eval_episodes import EvalResult
+
+    # car_0 laps both starts; car_1 laps one and crashes on the other.
+    result = EvalResult(
+        episodes={
+            "car_0": [_outcome(True, 0, 100.0, 1), _outcome(True, 0, 100.0, 1)],
+            "car_1": [_outcome(True, 0, 100.0, 2), _outcome(False, 1, 40.0, 2)],
+        },
+        race=True,
+    )
+    scalars = tv.validation_scalars(result)
+    assert scalars["laps_completed_pct"] == 50.0  # the weakest car's, not the mean 75
+    assert scalars["completion_pct"] == 70.0
+    assert scalars["crashes"] == 1.0  # every car's crashes (the mean would be 0.5)
+    assert "win_rate_pct" not in scalars  # one of two learner cars always wins
+    table = {"check_laps_pct": 50.0, "check_crashes": 0, "check_wins_pct": 0.0}
+    assert not tv.validation_passed(scalars, table)  # car_1 crashed
+    # One car: its own numbers, win rate and all.
+    one = EvalResult(episodes={"car_0": [_outcome(True, 0, 100.0), _outcome(False, 1, 40.0)]},
+                     race=True)  # fmt: skip
+    alone = tv.validation_scalars(one)
+    assert alone["laps_completed_pct"] == 50.0 and alone["win_rate_pct"] == 50.0
+    assert alone["crashes"] == 1.0

@@ -20,8 +20,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from racing.experiment.distill.teacher_validation import validation_rank
-from racing.experiment.runs.eval_episodes import eval_scalars, run_evaluation
+from racing.experiment.distill.teacher_validation import validation_rank, validation_scalars
+from racing.experiment.runs.eval_episodes import run_evaluation
 
 
 @dataclass
@@ -50,7 +50,7 @@ class StudentValidation:
         """Validate ``learner`` (round ``round_index``, at ``step`` env steps) on ``env``;
         True when it ranks at least as well as every round validated before it."""
         result = run_evaluation(learner, env, self.episodes, self.seed, observation)
-        scalars = eval_scalars(result)
+        scalars = validation_scalars(result)
         best = self.checks[self.best_index]["rank"] if self.checks else None
         rank = list(validation_rank(scalars))
         self.checks.append({"round": round_index, "step": step, "seed": self.seed,

@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from racing.experiment.runs.env_factory import make_eval_env
-from racing.experiment.runs.eval_episodes import eval_scalars, run_evaluation
+from racing.experiment.runs.eval_episodes import EvalResult, eval_scalars, run_evaluation
 from robust_marl.common.training import Callback, StepReport, TrainContext, crossed
 
 
@@ -47,6 +47,25 @@ def validation_passed(scalars: Mapping[str, Any], table: Mapping[str, Any]) -> b
     laps_ok = float(scalars["laps_completed_pct"]) >= float(table["check_laps_pct"])
     wins_ok = float(scalars.get("win_rate_pct") or 0.0) >= float(table.get("check_wins_pct", 0.0))
     return laps_ok and wins_ok and float(scalars["crashes"]) <= int(table["check_crashes"])
+
+
+def validation_scalars(result: EvalResult) -> dict[str, float]:
+    """The numbers a validation is judged on. One car: its own. Several learner cars
+    (stage 3): the weakest car's laps and completion, and every car's crashes and
+    excursions added up, with no win rate (one of two learner cars always wins, so
+    their mean win rate says nothing). A two-car teacher passes only when both cars
+    lap, and a crash by either counts, since each car's student copies its own car."""
+    scalars = eval_scalars(result)
+    summary = result.summary()
+    if len(summary) == 1:
+        return scalars
+    rows = list(summary.values())
+    scalars.pop("win_rate_pct", None)
+    for key in ("laps_completed_pct", "completion_pct"):
+        scalars[key] = min(float(r[key]) for r in rows)
+    for key in ("crashes", "offtrack"):
+        scalars[key] = sum(float(r[key]) for r in rows)
+    return scalars
 
 
 def validation_rank(scalars: Mapping[str, Any]) -> tuple[float, float, float, float]:
@@ -143,7 +162,7 @@ class TeacherValidation(Callback):
         seed = validation_seed(self.table, len(self.checks))
         result = run_evaluation(ctx.learner, self._env, int(self.table["check_episodes"]), seed,
                                 str(self.config["env"]["observation"]))  # fmt: skip
-        scalars = eval_scalars(result)
+        scalars = validation_scalars(result)
         if self._passed_with(scalars):
             # Saved before the check is recorded: a recorded run of passes always has
             # its policy on disk.
