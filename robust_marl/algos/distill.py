@@ -91,6 +91,12 @@ class DAggerConfig:
     #: just off the student's own path, each labelled with the teacher's way back
     #: (DART, Laskey et al. 2017). 0: no noise, and no random draws for it.
     action_noise: float = 0.0
+    #: Weight of an auxiliary loss: a linear head on the student's image features
+    #: predicts the teacher's observation (each dimension standardised over the
+    #: dataset) beside the action (:class:`Auxiliary`). Two action numbers per frame
+    #: say little about where a box stands; the teacher's features say it exactly,
+    #: so the encoder is made to read them from the frames. 0: no auxiliary loss.
+    aux_weight: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("iterations", "steps_per_iteration", "batch_size"):
@@ -118,6 +124,8 @@ class DAggerConfig:
             raise ConfigError(
                 f"DAggerConfig.action_noise must be in [0, 1], got {self.action_noise}"
             )
+        if self.aux_weight < 0:
+            raise ConfigError(f"DAggerConfig.aux_weight must be >= 0, got {self.aux_weight}")
 
     def beta(self, iteration: int) -> float:
         """Probability that the teacher's action is executed in round ``iteration``."""
@@ -132,19 +140,24 @@ class FrameDataset:
     sub-envs). A stream whose older frames are the previous observation's newer
     ones stores only its newest frame; any other observation (a reset, a new
     episode) stores its distinct frames. So no episode flags are needed and a
-    stack is rebuilt bit-exactly.
+    stack is rebuilt bit-exactly. With ``aux_dim > 0`` each row also keeps an
+    auxiliary target vector (the teacher's observation, for :class:`Auxiliary`).
     """
 
-    def __init__(self, frame_shape: Sequence[int], stack: int, action_dim: int) -> None:
+    def __init__(
+        self, frame_shape: Sequence[int], stack: int, action_dim: int, aux_dim: int = 0
+    ) -> None:
         if stack < 1:
             raise ConfigError(f"frame stack must be >= 1, got {stack}")
         self.h, self.w, self.c = (int(n) for n in frame_shape)
         self.k = int(stack)
         self.action_dim = int(action_dim)
+        self.aux_dim = int(aux_dim)
         self._frames = np.zeros((1024, self.h, self.w, self.c), dtype=np.uint8)
         self._index = np.zeros((1024, self.k), dtype=np.int64)
         self._targets = np.zeros((1024, self.action_dim), dtype=np.float32)
         self._streams = np.zeros(1024, dtype=np.int32)
+        self._aux = np.zeros((1024 if self.aux_dim else 0, self.aux_dim), dtype=np.float32)
         self.num_frames = 0
         self.size = 0
         self._last: dict[int, NDArray[np.int64]] = {}
@@ -160,6 +173,7 @@ class FrameDataset:
             + self._index[: self.size].nbytes
             + self._targets[: self.size].nbytes
             + self._streams[: self.size].nbytes
+            + self._aux[: self.size].nbytes
         )
 
     def _grow(self, name: str, need: int) -> None:
@@ -183,9 +197,11 @@ class FrameDataset:
         obs: NDArray[np.uint8],
         targets: NDArray[np.floating[Any]],
         streams: Sequence[int] | NDArray[np.integer[Any]] | None = None,
+        aux: NDArray[np.floating[Any]] | None = None,
     ) -> None:
         """Append one observation per stream and its label; row ``b`` is stream
-        ``streams[b]`` (default: stream ``b``)."""
+        ``streams[b]`` (default: stream ``b``); ``aux``: the rows' auxiliary targets
+        ``(B, aux_dim)``, required when the dataset keeps them."""
         obs = np.asarray(obs)
         if obs.dtype != np.uint8 or obs.shape[1:] != (self.h, self.w, self.c * self.k):
             raise ConfigError(
@@ -196,6 +212,12 @@ class FrameDataset:
         ids = np.arange(len(obs)) if streams is None else np.asarray(streams, dtype=np.int64)
         if ids.shape != (len(obs),):
             raise ConfigError(f"FrameDataset: {len(obs)} observations but streams {ids.shape}")
+        if self.aux_dim:
+            if aux is None:
+                raise ConfigError(f"FrameDataset: {self.aux_dim} auxiliary targets per row needed")
+            aux = np.asarray(aux, dtype=np.float32).reshape(len(obs), self.aux_dim)
+            self._grow("_aux", self.size + len(obs))
+            self._aux[self.size : self.size + len(obs)] = aux
         for name in ("_index", "_targets", "_streams"):
             self._grow(name, self.size + len(obs))
         for row, (o, b_id) in enumerate(zip(obs, ids, strict=True)):
@@ -236,10 +258,37 @@ class FrameDataset:
         """The stream (sub-env or agent) each of ``rows`` came from, ``(B,)``."""
         return self._streams[rows].astype(np.int64)
 
+    def aux_targets(self, rows: NDArray[np.int64]) -> NDArray[np.float32]:
+        """The auxiliary targets of ``rows``, ``(B, aux_dim)``."""
+        return self._aux[rows]
+
+    def aux_scale(self, size: int) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """Mean and spread of the first ``size`` rows' auxiliary targets, per dimension;
+        a dimension that does not vary gets spread 1 (it is then only centred)."""
+        block = self._aux[:size]
+        std = block.std(axis=0)
+        return block.mean(axis=0), np.where(std > 1e-6, std, 1.0).astype(np.float32)
+
 
 def regression_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Mean squared error between the student's mean action and the teacher's (unit box)."""
     return ((pred - target) ** 2).sum(-1).mean()
+
+
+@dataclass
+class Auxiliary:
+    """The student's policy split at its image features, and a head on those features
+    that predicts the env's observation ``key`` (``DAggerConfig.aux_weight``).
+
+    ``act(encode(obs))`` must be the policy's mean action. The head is fitted with the
+    student and is no part of it: the privileged observation is only a target, as the
+    teacher's labels are, and the car never reads it.
+    """
+
+    key: str
+    encode: Callable[[torch.Tensor], torch.Tensor]
+    act: Callable[[torch.Tensor], torch.Tensor]
+    head: nn.Module
 
 
 class Regressor:
@@ -247,7 +296,8 @@ class Regressor:
 
     ``policy(obs) -> (B, A)``; with ``by_stream`` it is ``policy(obs, streams)``, the
     stream of each row as a ``(B,)`` int64 tensor, so a student with one network per
-    agent routes each row to its own agent's network.
+    agent routes each row to its own agent's network. ``auxiliary``: the head of the
+    auxiliary loss, given exactly when ``cfg.aux_weight > 0`` (one network only).
     """
 
     def __init__(
@@ -256,11 +306,27 @@ class Regressor:
         params: Sequence[nn.Parameter],
         cfg: DAggerConfig,
         by_stream: bool = False,
+        auxiliary: Auxiliary | None = None,
     ) -> None:
+        if auxiliary is None and cfg.aux_weight > 0:
+            raise ConfigError(
+                f"distill.aux_weight = {cfg.aux_weight} needs a student with an auxiliary "
+                "head (single-car camera students have one)"
+            )
+        if auxiliary is not None and cfg.aux_weight == 0:
+            raise ConfigError("Regressor: an auxiliary head needs DAggerConfig.aux_weight > 0")
+        if auxiliary is not None and by_stream:
+            raise ConfigError("distill.aux_weight: a student with one network per agent has "
+                              "no auxiliary head; set distill.aux_weight = 0")  # fmt: skip
         self.policy = policy
+        self.auxiliary = auxiliary
         self.params = list(params)
+        if auxiliary is not None:
+            self.params += list(auxiliary.head.parameters())
         self.cfg = cfg
         self.by_stream = by_stream
+        #: Each update's auxiliary loss (per standardised dimension), when there is one.
+        self.aux_losses: list[float] = []
         self.opt = torch.optim.Adam(self.params, lr=cfg.lr)
         self.rng = np.random.default_rng(cfg.seed + 1)
 
@@ -288,14 +354,27 @@ class Regressor:
 
     def fit_rows(self, data: FrameDataset, updates: int, size: int, losses: list[float]) -> None:
         """``updates`` Adam steps on minibatches of ``data``'s first ``size`` rows,
-        appending each step's loss to ``losses``."""
+        appending each step's loss to ``losses`` (the action's; the auxiliary loss, if
+        any, goes to ``aux_losses``)."""
+        aux = self.auxiliary
+        if aux is not None:
+            mean, scale = (torch.as_tensor(a) for a in data.aux_scale(size))
         for _ in range(updates):
             rows = self.rng.integers(0, size, size=min(self.cfg.batch_size, size))
             obs = torch.as_tensor(data.observations(rows))
             target = torch.as_tensor(data.targets(rows))
-            loss = regression_loss(self._forward(obs, data.streams(rows)), target)
+            if aux is None:
+                loss = regression_loss(self._forward(obs, data.streams(rows)), target)
+                total = loss
+            else:
+                features = aux.encode(obs)
+                loss = regression_loss(aux.act(features), target)
+                aux_target = (torch.as_tensor(data.aux_targets(rows)) - mean) / scale
+                aux_loss = regression_loss(aux.head(features), aux_target) / data.aux_dim
+                self.aux_losses.append(aux_loss.item())
+                total = loss + self.cfg.aux_weight * aux_loss
             self.opt.zero_grad(set_to_none=True)
-            loss.backward()
+            total.backward()
             if self.cfg.max_grad_norm > 0:
                 nn.utils.clip_grad_norm_(self.params, self.cfg.max_grad_norm)
             self.opt.step()
@@ -334,6 +413,8 @@ class RoundReport:
     teacher_share: float  # fraction of executed actions that were the teacher's
     disagreement: float  # mean |student - teacher| over the round's states (before fitting)
     seconds: float
+    #: The auxiliary loss of the round's fit (per standardised dimension; nan without one).
+    aux_loss: float = float("nan")
     #: Of ``seconds``, the time spent waiting for fits beside the env steps to finish
     #: (``fit_every > 0``; 0 otherwise): high when the fitting, not the gathering, is
     #: the slower of the two.
@@ -367,7 +448,13 @@ def dagger(
     h, w, channels = image.shape
     if frame_stack < 1 or channels % frame_stack:
         raise ConfigError(f"dagger: {channels} image channels are not {frame_stack} frames")
-    data = FrameDataset((h, w, channels // frame_stack), frame_stack, scaler.dim)
+    aux = regressor.auxiliary
+    aux_dim = 0
+    if aux is not None:
+        if aux.key not in space.spaces:
+            raise ConfigError(f"dagger: the auxiliary target {aux.key!r} is not an observation key")
+        aux_dim = int(np.prod(space.spaces[aux.key].shape))
+    data = FrameDataset((h, w, channels // frame_stack), frame_stack, scaler.dim, aux_dim)
     rng = np.random.default_rng(cfg.seed)
     everyone = np.arange(num)
     obs, info = env.reset(seed=int(rng.integers(2**31 - 1)))
@@ -389,11 +476,13 @@ def dagger(
             gaps = []
             losses: list[float] = []
             waited = 0.0
+            aux_from = len(regressor.aux_losses)
             for _ in range(steps):
                 labels = np.clip(np.asarray(teacher(obs), dtype=np.float32), -1.0, 1.0)
                 own = regressor.predict(obs[student_key], everyone)
                 live = np.flatnonzero(active)
-                rows = (obs[student_key][live], labels[live], live)
+                rows = (obs[student_key][live], labels[live], live,
+                        None if aux is None else obs[aux.key][live])  # fmt: skip
                 data.add(*rows)
                 gaps.append(float(np.mean(np.abs(own[live] - labels[live]))) if len(live) else 0.0)
                 use_teacher = rng.random(num) < beta
@@ -444,6 +533,9 @@ def dagger(
                         teacher_share=taught / max(samples, 1),
                         disagreement=float(np.mean(gaps)),
                         seconds=time.perf_counter() - t0,
+                        aux_loss=float(np.mean(regressor.aux_losses[aux_from:]))
+                        if aux is not None and len(regressor.aux_losses) > aux_from
+                        else float("nan"),
                         fit_wait_seconds=waited,
                     )
                 )

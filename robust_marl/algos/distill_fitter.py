@@ -45,19 +45,21 @@ class FrameDataset(Protocol):
     """The dataset the rows go to (:class:`robust_marl.algos.distill.FrameDataset`)."""
 
     def __len__(self) -> int: ...
-    def add(self, obs: Any, targets: Any, streams: Any = None) -> None: ...
+    def add(self, obs: Any, targets: Any, streams: Any = None, aux: Any = None) -> None: ...
 
 
 class Regressor(Protocol):
     """The student's fitting (:class:`robust_marl.algos.distill.Regressor`)."""
 
     params: list[torch.nn.Parameter]
+    aux_losses: list[float]
 
     def fit_rows(self, data: Any, updates: int, size: int, losses: list[float]) -> None: ...
 
 
-#: One step's rows: (stacked uint8 observations, labels, stream ids).
-Rows = tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int64]]
+#: One step's rows: (stacked uint8 observations, labels, stream ids, auxiliary targets
+#: or None).
+Rows = tuple[NDArray[np.uint8], NDArray[np.float32], NDArray[np.int64], NDArray[Any] | None]
 
 
 class FitWorkerError(WorkerProcessError):
@@ -117,12 +119,13 @@ def _serve(
             if message is None:
                 return
             rows, updates = message
-            for obs, labels, streams in rows:
-                data.add(obs, labels, streams)
+            for obs, labels, streams, aux in rows:
+                data.add(obs, labels, streams, aux)
             losses: list[float] = []
+            aux_from = len(regressor.aux_losses)
             regressor.fit_rows(data, updates, len(data), losses)
             weights = [p.detach().numpy().copy() for p in regressor.params]
-            pipe.send(("ok", (weights, losses)))
+            pipe.send(("ok", (weights, losses, regressor.aux_losses[aux_from:])))
     except EOFError:  # the parent went away
         return
     except BaseException as err:
@@ -176,10 +179,11 @@ class ProcessFit:
         if status == "error":
             message, worker_tb = payload
             raise FitWorkerError(f"the DAgger fitting process failed: {message}", worker_tb)
-        weights, losses = payload
+        weights, losses, aux_losses = payload
         with torch.no_grad():
             for param, value in zip(self.reg.params, weights, strict=True):
                 param.copy_(torch.from_numpy(value))
+        self.reg.aux_losses += aux_losses
         return list(losses)
 
     def close(self) -> None:

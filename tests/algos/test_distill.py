@@ -10,7 +10,7 @@ import pytest
 import torch
 from gymnasium import spaces
 
-from robust_marl.algos.distill import DAggerConfig, FrameDataset, Regressor, dagger
+from robust_marl.algos.distill import Auxiliary, DAggerConfig, FrameDataset, Regressor, dagger
 from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
 from robust_marl.common.nets import CNNSpec
 from robust_marl.errors import ConfigError
@@ -259,3 +259,66 @@ def test_action_noise_outside_zero_to_one_is_refused() -> None:
         DAggerConfig(action_noise=-0.1)
     with pytest.raises(ConfigError, match="action_noise"):
         DAggerConfig(action_noise=1.5)
+
+
+def _slide_auxiliary(net: Any) -> Auxiliary:
+    head = torch.nn.Linear(net.pi_encoder.out_dim, 1)
+    with torch.no_grad():
+        head.weight.zero_()
+        head.bias.zero_()
+    return Auxiliary("state", lambda x: net.pi_encoder(net.actor_obs(x)), net.pi_head, head)
+
+
+def test_an_auxiliary_head_learns_the_teachers_state_from_the_frames() -> None:
+    torch.manual_seed(0)
+    env = make_vector_env([SlideEnv] * 2)
+    cnn = CNNSpec(channels=(8,), kernels=(3,), strides=(2,), out_dim=32)
+    net = PPO.from_env(env, PPOConfig(critic_obs="state", cnn=cnn)).net
+    params = [*net.pi_encoder.parameters(), *net.pi_head.parameters()]
+    dcfg = DAggerConfig(iterations=3, steps_per_iteration=384, batch_size=64, lr=3e-3,
+                        aux_weight=1.0)  # fmt: skip
+    aux = _slide_auxiliary(net)
+    regressor = Regressor(net.mean_action, params, dcfg, auxiliary=aux)
+    reports: list[Any] = []
+    data = dagger(env, "camera", teacher, regressor, dcfg, reports.append, frame_stack=2)
+    env.close()
+    rows = np.arange(len(data))
+    # Each row keeps the state its frames were seen in: the teacher's label is -x.
+    np.testing.assert_allclose(data.aux_targets(rows)[:, 0], -data.targets(rows)[:, 0])
+    # A zero head scores 1 per standardised dimension; the fitted one far less, and
+    # better each round.
+    losses = [r.aux_loss for r in reports]
+    assert losses[-1] < losses[0] and losses[-1] < 0.1, losses
+    held = SlideEnv()
+    obs = [held.reset(seed=20_000 + i)[0] for i in range(30)]
+    x = torch.as_tensor(np.stack([o["camera"] for o in obs]))
+    xs = np.array([o["state"][0] for o in obs])
+    mean, scale = data.aux_scale(len(data))
+    with torch.no_grad():
+        guess = aux.head(aux.encode(x)).numpy()[:, 0] * scale[0] + mean[0]
+        # The split is the policy itself: act(encode(obs)) is the student's mean action.
+        assert torch.equal(aux.act(aux.encode(x)), net.mean_action(x))
+    assert float(np.mean(np.abs(guess - xs))) < 0.1  # held-out states, from the camera
+    # The action is learned too (the same threshold as without the auxiliary loss).
+    assert regressor.mean_error(x.numpy(), -xs[:, None]) < 0.15
+
+
+def test_aux_weight_and_an_auxiliary_head_go_together() -> None:
+    env = make_vector_env([SlideEnv])
+    cnn = CNNSpec(channels=(8,), kernels=(3,), strides=(2,), out_dim=32)
+    net = PPO.from_env(env, PPOConfig(critic_obs="state", cnn=cnn)).net
+    env.close()
+    params = list(net.pi_head.parameters())
+    with pytest.raises(ConfigError, match="needs a student with an auxiliary head"):
+        Regressor(net.mean_action, params, DAggerConfig(aux_weight=0.5))
+    with pytest.raises(ConfigError, match=r"an auxiliary head needs DAggerConfig\.aux_weight > 0"):
+        Regressor(net.mean_action, params, DAggerConfig(), auxiliary=_slide_auxiliary(net))
+    with pytest.raises(ConfigError, match="one network per agent"):
+        Regressor(net.mean_action, params, DAggerConfig(aux_weight=0.5), by_stream=True,
+                  auxiliary=_slide_auxiliary(net))  # fmt: skip
+    with pytest.raises(ConfigError, match="aux_weight must be >= 0, got -1"):
+        DAggerConfig(aux_weight=-1)
+    # A dataset that keeps auxiliary targets needs them with every row.
+    data = FrameDataset((H, W, 1), stack=2, action_dim=1, aux_dim=1)
+    with pytest.raises(ConfigError, match="1 auxiliary targets per row needed"):
+        data.add(np.zeros((1, H, W, 2), np.uint8), np.zeros((1, 1)))

@@ -15,20 +15,25 @@ from robust_marl.algos.distill_fitter import FitWorkerError, InlineFit, ProcessF
 from robust_marl.algos.ppo import PPO, PPOConfig, make_vector_env
 from robust_marl.common.nets import CNNSpec
 from robust_marl.errors import ConfigError
-from tests.algos.test_distill import SlideEnv, teacher
+from tests.algos.test_distill import SlideEnv, _slide_auxiliary, teacher
 
 CNN = CNNSpec(channels=(8,), kernels=(3,), strides=(2,), out_dim=32)
 
 
-def _distil(fit_every: int, in_process: bool) -> tuple[list[torch.Tensor], list[Any], float, int]:
+def _distil(
+    fit_every: int, in_process: bool, aux_weight: float = 0.0
+) -> tuple[list[torch.Tensor], list[Any], float, int]:
     """(fitted parameters, round reports, held-out error, Adam steps taken here)."""
     torch.manual_seed(0)
     env = make_vector_env([SlideEnv] * 2)
     net = PPO.from_env(env, PPOConfig(critic_obs="state", cnn=CNN)).net
     params = [*net.pi_encoder.parameters(), *net.pi_head.parameters()]
     dcfg = DAggerConfig(iterations=3, steps_per_iteration=384, batch_size=64, lr=3e-3,
-                        fit_every=fit_every, fit_in_process=in_process)  # fmt: skip
-    regressor = Regressor(net.mean_action, params, dcfg)
+                        fit_every=fit_every, fit_in_process=in_process,
+                        aux_weight=aux_weight)  # fmt: skip
+    aux = _slide_auxiliary(net) if aux_weight else None
+    regressor = Regressor(net.mean_action, params, dcfg, auxiliary=aux)
+    params = regressor.params  # the auxiliary head's too
     held = SlideEnv()
     x = np.stack([held.reset(seed=10_000 + i)[0]["camera"] for i in range(20)])
     y = -np.array([[held.reset(seed=10_000 + i)[0]["state"][0]] for i in range(20)], np.float32)
@@ -47,6 +52,15 @@ def test_the_fitting_process_gives_the_in_process_student_bit_for_bit() -> None:
     assert [r.disagreement for r in reports_here] == [r.disagreement for r in reports_there]
     assert err_here == err_there
     assert err_here < 0.15, err_here  # it learned (held-out states)
+
+
+def test_an_auxiliary_head_fitted_in_the_process_is_the_in_process_one() -> None:
+    params_here, reports_here, err_here, _ = _distil(96, in_process=False, aux_weight=1.0)
+    params_there, reports_there, _, _ = _distil(96, in_process=True, aux_weight=1.0)
+    assert len(params_here) > 6  # the head's weight and bias came back from the process
+    assert all(torch.equal(a, b) for a, b in zip(params_here, params_there, strict=True))
+    assert [r.aux_loss for r in reports_here] == [r.aux_loss for r in reports_there]
+    assert reports_here[-1].aux_loss < 0.1 and err_here < 0.15, (reports_here, err_here)
 
 
 def test_a_round_makes_as_many_updates_and_its_student_learns_within_it() -> None:
@@ -83,7 +97,7 @@ def test_a_failing_fit_in_the_process_is_one_line_here() -> None:
     data = FrameDataset((2, 2, 1), stack=1, action_dim=1)
     fit = ProcessFit(Regressor(policy, list(policy.parameters()), dcfg), data)
     try:
-        rows = (np.zeros((4, 2, 2, 1), np.uint8), np.zeros((4, 1), np.float32), np.arange(4))
+        rows = (np.zeros((4, 2, 2, 1), np.uint8), np.zeros((4, 1), np.float32), np.arange(4), None)
         fit.submit([rows], 1)
         with pytest.raises(FitWorkerError, match="no gradients here") as err:
             fit.collect()

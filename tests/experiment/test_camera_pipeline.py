@@ -223,6 +223,7 @@ def test_a_teacher_that_cannot_see_what_the_student_needs_is_refused(
         (["distill.average_rounds=9"], "must be at most distill.iterations"),
         (["distill.average_rounds=2", "distill.check_episodes=20"], "set one of them"),
         (["distill.action_noise=1.5"], "distill.action_noise must be"),
+        (["distill.aux_weight=-1"], "distill.aux_weight must be"),
     ],
 )
 def test_bad_pipeline_tables_are_one_line(sets_: list[str], needle: str) -> None:
@@ -328,6 +329,47 @@ def test_distill_fit_every_reaches_dagger_and_a_negative_one_is_one_line() -> No
     assert dagger_config(noisy).action_noise == 0.1
     with pytest.raises(PresetError, match=r"distill\.fit_every must be >= 0"):
         load_preset("stage1_camera", ["distill.fit_every=-1"])
+    assert dagger_config(load_preset("stage1_camera", ["distill.aux_weight=0.5"])).aux_weight == 0.5
+
+
+def test_an_auxiliary_loss_on_a_two_car_student_is_one_line_before_anything_is_written(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    args = ["train", "--preset", "stage3_camera", "--out", str(out), "--no-progress"]
+    assert main([*args, "--set", "distill.aux_weight=0.5"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "a multi-car student has no auxiliary head" in err
+    assert not out.exists()
+
+
+def test_the_auxiliary_head_reads_the_students_image_features_and_predicts_the_state() -> None:
+    """The head of ``distill.aux_weight`` sits on the camera actor's own features (the
+    policy split there is the policy) and has the teacher's state vector's width."""
+    import numpy as np
+    import torch
+
+    from racing.experiment.distill.single_car import (
+        build_student,
+        make_distill_env,
+        teacher_state_head,
+    )
+
+    config = load_preset("stage1_camera", ["learner.num_envs=1"])
+    venv = make_distill_env(config, int(config["env"]["object_features"]), [])
+    try:
+        obs, _ = venv.reset(seed=0)
+        net = build_student(config, venv).net
+        state = venv.single_observation_space.spaces["state"]
+        aux = teacher_state_head(net, state)
+        x = torch.as_tensor(obs["camera"])
+        with torch.no_grad():
+            assert torch.equal(aux.act(aux.encode(x)), net.mean_action(x))
+            guess = aux.head(aux.encode(x))
+        assert guess.shape == (1, int(np.prod(state.shape))) and not guess.any()
+        assert aux.key == "state"
+    finally:
+        venv.close()
 
 
 def test_a_teacher_whose_box_features_look_further_is_one_line() -> None:

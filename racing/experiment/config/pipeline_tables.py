@@ -31,6 +31,8 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
     check_seed = 50_000               # the validations' starts: seeds from 50_000
     average_rounds = 1                # the student: the mean weights of the last N rounds
     action_noise = 0.0                # std of noise on the executed actions while gathering
+    aux_weight = 0.0                  # weight of predicting the teacher's observation from
+                                      # the student's image features (0: no such loss)
 
 The validations' seeds (the teacher's and the student's) must not reach the final
 evaluation's, ``eval.seed`` to ``eval.seed + eval.episodes - 1``: the pipeline's
@@ -42,6 +44,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
+from racing.experiment.config.learner_registry import LEARNERS
 from racing.experiment.config.schema import Bounded, ListOf, PresetError, Scalar, Table
 
 TEACHER_DEFAULTS: dict[str, Any] = {
@@ -72,6 +75,7 @@ DISTILL_DEFAULTS: dict[str, Any] = {
     "check_seed": 50_000,
     "average_rounds": 1,
     "action_noise": 0.0,
+    "aux_weight": 0.0,
 }
 _POS = Bounded(Scalar(int), 1)
 _UNIT = Bounded(Scalar(float), 0.0, 1.0)
@@ -106,6 +110,7 @@ DISTILL_SCHEMA = Table(
         "check_seed": Bounded(Scalar(int), 0),
         "average_rounds": _POS,
         "action_noise": _UNIT,
+        "aux_weight": Bounded(Scalar(float), 0.0, 100.0),
     }
 )
 
@@ -185,6 +190,11 @@ def complete_pipeline(config: dict[str, Any], where: Callable[[str], str]) -> No
         raise PresetError(
             f"{where('distill.steps')}: distill.steps ({distill['steps']}) must be at least "
             f"distill.iterations ({distill['iterations']})"
+        )
+    if distill["aux_weight"] and LEARNERS[config["learner"]["name"]].multi_agent:
+        raise PresetError(
+            f"{where('distill.aux_weight')}: distill.aux_weight is for a single-car camera "
+            "student; a multi-car student has no auxiliary head"
         )
     if config["env"]["observation"] != "camera":
         raise PresetError(

@@ -123,6 +123,7 @@ def dagger_config(config: Mapping[str, Any]) -> DAggerConfig:
         fit_every=int(d["fit_every"]),
         average_rounds=int(d["average_rounds"]),
         action_noise=float(d["action_noise"]),
+        aux_weight=float(d["aux_weight"]),
     )
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
 import torch
 
 from racing.envs.object_features import HORIZON, ObjectFeatures
@@ -27,7 +28,7 @@ from racing.experiment.runs.episode_stats import (
 )
 from racing.experiment.runs.learner_factory import build_learner
 from racing.sim.quiet import quiet_native_output
-from robust_marl.algos.distill import Regressor
+from robust_marl.algos.distill import Auxiliary, Regressor
 from robust_marl.algos.ppo import PPO, make_vector_env
 
 
@@ -97,6 +98,22 @@ def start_from_teacher(student: PPO, teacher: PPO) -> list[str]:
     return copied
 
 
+def teacher_state_head(net: Any, state_space: Any) -> Auxiliary:
+    """A linear head from the student's image features to the teacher's observation
+    (its state vector and box features), zero at the start: the auxiliary target of
+    ``distill.aux_weight``. Fitted beside the student, never saved with it."""
+    head = torch.nn.Linear(net.pi_encoder.out_dim, int(np.prod(state_space.shape)))
+    with torch.no_grad():  # zeros: no draw from torch's global generator
+        head.weight.zero_()
+        head.bias.zero_()
+    return Auxiliary(
+        key="state",
+        encode=lambda x: net.pi_encoder(net.actor_obs(x)),
+        act=net.pi_head,
+        head=head,
+    )
+
+
 def single_car_setup(pair: PairInputs) -> DistillSetup:
     """A PPO camera student of a single-car PPO teacher."""
     config, t_config = pair.config, pair.teacher_config
@@ -124,5 +141,6 @@ def single_car_setup(pair: PairInputs) -> DistillSetup:
         lambda x: net.mean_action(x),
         [*net.pi_encoder.parameters(), *net.pi_head.parameters()],
         pair.dagger,
+        auxiliary=teacher_state_head(net, state_space) if pair.dagger.aux_weight else None,
     )
     return DistillSetup(venv, eval_env, teach, regressor, student, teacher.global_step, copied)

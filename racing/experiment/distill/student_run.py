@@ -174,6 +174,8 @@ def distill_run(
                 "distill/dataset_mb": r.dataset_bytes / 2**20,
                 "train/steps_per_s": r.env_steps / setup.streams_per_step / max(r.seconds, 1e-9),
             }
+            if setup.regressor.auxiliary is not None:
+                row["distill/aux_loss"] = r.aux_loss
             if new:
                 for key in ("return", "completion_pct", "lap_complete", "crashes", "offtrack"):
                     row[f"train/{key}"] = float(np.mean([e[key] for e in new]))
