@@ -18,7 +18,7 @@ import pytest
 from racing.experiment.cli.main import main
 from racing.experiment.config.presets import PresetError, load_preset
 from robust_marl.common.checkpoint import load_checkpoint
-from tests.budgets import TINY_MADDPG, TINY_PPO, sets
+from tests.budgets import TINY_MADDPG, TINY_MAPPO, TINY_PPO, sets
 from tests.paths import REPO
 
 pytestmark = pytest.mark.slow
@@ -91,19 +91,29 @@ def test_one_command_gives_a_student_run_with_both_phases_timed(
 
 
 @pytest.mark.parametrize(
-    ("preset", "learner"), [("stage3_camera", "maddpg"), ("stage3_robust_camera", "robust_maddpg")]
+    ("preset", "learner", "teacher_budget", "steps"),
+    [
+        ("stage3_camera", "maddpg", TINY_MAPPO, 64),  # a MAPPO teacher, MATD3 students
+        ("stage3_robust_camera", "robust_maddpg", TINY_MADDPG, 80),
+    ],
 )
 def test_a_two_car_teacher_gives_one_camera_student_per_car_in_one_command(
-    preset: str, learner: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    preset: str,
+    learner: str,
+    teacher_budget: list[str],
+    steps: int,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
-    """A (robust) MATD3 state teacher, validated on two-car races, then a camera actor
-    per car distilled from that car's teacher actor, then the evaluation."""
+    """A two-car state teacher (MAPPO, or robust MATD3), validated on two-car races, then
+    a camera actor per car distilled from the teacher's actions on that car's state,
+    then the evaluation."""
     out = tmp_path / "run"
-    teacher = [*TINY_MADDPG, "env.track=oval", "train.eval_every=0"]
+    teacher = [*teacher_budget, "env.track=oval", "train.eval_every=0"]
     tiny3 = ["env.track=oval", "env.max_steps=60", "eval.max_steps=30", "eval.episodes=2",
              "train.eval_episodes=1", "learner.buffer_size=1000", "distill.steps=128",
-             "distill.iterations=2", "distill.batch_size=32", "teacher.total_steps=160",
-             "teacher.check_every=80", "teacher.check_episodes=1",
+             "distill.iterations=2", "distill.batch_size=32", f"teacher.total_steps={2 * steps}",
+             f"teacher.check_every={steps}", "teacher.check_episodes=1",
              "teacher.set=" + json.dumps(teacher)]  # fmt: skip
     args = ["train", "--preset", preset, "--out", str(out), "--no-progress"]
     assert main([*args, *sets(tiny3)]) == 0
@@ -111,7 +121,7 @@ def test_a_two_car_teacher_gives_one_camera_student_per_car_in_one_command(
     assert "[1/3 teacher]" in printed and "[3/3 eval]" in printed
     status = json.loads((out / "run.json").read_text())
     assert status["status"] == "finished" and status["made_by"] == "camera_pipeline"
-    assert [c["step"] for c in status["phases"]["teacher"]["checks"]] == [80, 160]
+    assert [c["step"] for c in status["phases"]["teacher"]["checks"]] == [steps, 2 * steps]
     config = tomllib.loads((out / "config.toml").read_text())
     assert config["learner"]["name"] == learner and config["env"]["observation"] == "camera"
     mods = load_checkpoint(out / "checkpoints" / "last.pt")["state"]["modules"]

@@ -35,6 +35,7 @@ PRESETS = {
     "stage2_camera_ppo": TINY_PPO,
     "stage3_multicar_maddpg": TINY_MADDPG,
     "stage3_multicar_robust": TINY_MADDPG,
+    "stage3_multicar_mappo": TINY_MAPPO,
     "stage3_camera_matd3": TINY_MADDPG,
     "stage3_camera_mappo": TINY_MAPPO,
 }
@@ -85,7 +86,7 @@ def test_train_runs_end_to_end_for_every_preset(
     ):  # one car: the best is the highest
         assert status["best_eval"]["completion_pct"] == pytest.approx(max(evals))
         assert main(["eval", str(out), "--best", "--episodes", "1"]) == 0
-    if preset == "stage3_camera_mappo":  # a MAPPO run evaluates from its directory
+    if preset in ("stage3_camera_mappo", "stage3_multicar_mappo"):  # from its directory
         assert main(["eval", str(out), "--best", "--episodes", "1"]) == 0
     if preset == "stage3_multicar_robust":
         # Robust runs also report returns under the set: nominal equals the env's return.

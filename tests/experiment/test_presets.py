@@ -21,6 +21,7 @@ SHIPPED = [
     "stage2_fixed_opponent",
     "stage3_multicar_maddpg",
     "stage3_multicar_robust",
+    "stage3_multicar_mappo",
     "stage2_camera",
     "stage3_camera",
     "stage3_camera_matd3",
