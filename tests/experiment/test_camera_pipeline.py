@@ -185,6 +185,18 @@ def test_kill_9_in_the_student_phase_then_resume_keeps_the_teacher(
     assert status["phases"]["student"]["sessions"] == 1  # the killed session recorded nothing
 
 
+def refused(preset: str, extra: list[str], out: Path, capsys: pytest.CaptureFixture[str]) -> str:
+    """``race train --preset PRESET EXTRA`` into ``out``: exit code 2, nothing written;
+    returns its one-line error."""
+    capsys.readouterr()
+    args = ["train", "--preset", preset, "--out", str(out), "--no-progress", *extra]
+    assert main(args) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert not out.exists()
+    return err
+
+
 @pytest.fixture(scope="module")
 def other_stage_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A trained state run of another stage (demo: a time trial)."""
@@ -197,14 +209,9 @@ def other_stage_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_a_teacher_run_of_another_stage_is_one_line_before_anything_is_written(
     other_stage_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    out = tmp_path / "run"
-    args = ["train", "--preset", "stage1_camera", "--out", str(out), "--no-progress"]
-    capsys.readouterr()
-    assert main([*args, "--teacher", str(other_stage_run), *sets(OVAL)]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "cannot teach this student" in err
-    assert "stage differs" in err
-    assert not out.exists()
+    extra = ["--teacher", str(other_stage_run), *sets(OVAL)]
+    err = refused("stage1_camera", extra, tmp_path / "run", capsys)
+    assert "cannot teach this student" in err and "stage differs" in err
 
 
 def test_a_teacher_that_cannot_see_what_the_student_needs_is_refused(
@@ -212,12 +219,8 @@ def test_a_teacher_that_cannot_see_what_the_student_needs_is_refused(
 ) -> None:
     # stage1_object_avoidance's teacher reads the full state, the student's critic the
     # camera's view of it: the teacher would label states it never learned from.
-    out = tmp_path / "run"
-    args = ["train", "--preset", "stage1_camera", "--out", str(out), "--no-progress"]
-    assert main([*args, "--set", "teacher.preset=stage1_object_avoidance"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "state_view differs" in err
-    assert not out.exists()
+    extra = ["--set", "teacher.preset=stage1_object_avoidance"]
+    assert "state_view differs" in refused("stage1_camera", extra, tmp_path / "run", capsys)
 
 
 @pytest.mark.parametrize(
@@ -345,12 +348,8 @@ def test_distill_fit_every_reaches_dagger_and_a_negative_one_is_one_line() -> No
 def test_an_auxiliary_loss_on_a_two_car_student_is_one_line_before_anything_is_written(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    out = tmp_path / "run"
-    args = ["train", "--preset", "stage3_camera", "--out", str(out), "--no-progress"]
-    assert main([*args, "--set", "distill.aux_weight=0.5"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "a multi-car student has no auxiliary head" in err
-    assert not out.exists()
+    err = refused("stage3_camera", ["--set", "distill.aux_weight=0.5"], tmp_path / "run", capsys)
+    assert "a multi-car student has no auxiliary head" in err
 
 
 def test_the_auxiliary_head_reads_the_students_image_features_and_predicts_the_state() -> None:
