@@ -1,7 +1,7 @@
 """API adapters: the Gymnasium and PettingZoo envs over the race core, and the stages.
 
 Importing this package registers the Gymnasium ids ``racing/TimeTrial-v0``,
-``racing/ObjectAvoidance-v0`` and ``racing/FixedOpponent-v0`` (so
+``racing/ObjectAvoidance-v0`` and ``racing/FixedOpponent-v1`` (so
 ``gym.make("racing.envs:racing/TimeTrial-v0")`` works without an import).
 """
 
@@ -16,7 +16,7 @@ from racing.envs.stages import STAGE_DEFAULTS, STAGES, make_env, make_parallel_e
 GYM_IDS: dict[str, str] = {
     "racing/TimeTrial-v0": "time_trial",
     "racing/ObjectAvoidance-v0": "object_avoidance",
-    "racing/FixedOpponent-v0": "fixed_opponent",
+    "racing/FixedOpponent-v1": "fixed_opponent",
 }
 for _gym_id, _stage in GYM_IDS.items():
     if _gym_id not in registry:

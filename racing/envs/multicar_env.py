@@ -75,13 +75,17 @@ class MultiCarRaceEnv(RebuiltOnCopy, ParallelEnv[str, Any, Any]):
 
     ## Version History
 
+    * v1 (``metadata["name"] = "multicar_race_v1"``): the cars are dark, each of its
+      own hue: the bright red and blue of cars 0 and 1 had the road's gray in the
+      camera (``tests/sensing/test_camera_contrast.py``), so neither camera car could
+      see the other on the road. Dynamics and state observations are unchanged.
     * v0 (``metadata["name"] = "multicar_race_v0"``): the first release. Since:
       ``start_slots`` (a learner can start behind the bots); the options moved
       into ``MultiCarSpec`` and the race is read through ``env.race`` (a
       ``RaceView``), with the same dynamics and observations.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "name": "multicar_race_v0", "render_fps": 15}  # noqa: RUF012
+    metadata = {"render_modes": ["rgb_array"], "name": "multicar_race_v1", "render_fps": 15}  # noqa: RUF012
 
     def __init__(
         self,

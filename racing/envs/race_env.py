@@ -103,6 +103,11 @@ class RaceEnv(RebuiltOnCopy, gym.Env[Any, Any]):
 
     ## Version History
 
+    * v1 (``racing/FixedOpponent-v1``): the cars are dark, each of its own hue. The
+      bright red and blue of the first two cars had the road's gray in the camera
+      (``tests/sensing/test_camera_contrast.py``), so a grayscale camera could not see
+      the first bot on the road. Dynamics and state observations are unchanged; in
+      ``TimeTrial`` and ``ObjectAvoidance`` only a frame with a bot in view changes.
     * v0: the registered ids ``racing/TimeTrial-v0``, ``racing/ObjectAvoidance-v0``
       and ``racing/FixedOpponent-v0``. Changes that kept the dynamics and the
       observations of existing options: the fast camera became the default

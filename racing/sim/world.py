@@ -39,21 +39,25 @@ from racing.sim.quiet import quiet_native_output
 from racing.sim.track import Track
 
 # Colours (RGBA) chosen so that road, borders, centre line, boxes and cars stay
-# distinguishable in a grayscale camera image as well as in colour.
+# distinguishable in a grayscale camera image as well as in colour. Under the
+# renderer's flat shading (intensity 0.6 to 0.95 of the colour) the road is gray
+# 45-72 and the ground 83; the cars are dark (gray 16-29 on every face), each of
+# its own hue, so that no car matches the road it drives on in either image
+# (tests/sensing/test_camera_contrast.py).
 GROUND_RGBA = (0.22, 0.42, 0.20, 1.0)
 ROAD_RGBA = (0.30, 0.30, 0.32, 1.0)
 BORDER_RGBA = (0.95, 0.95, 0.95, 1.0)
 CENTERLINE_RGBA = (0.95, 0.80, 0.10, 1.0)
 BOX_RGBA = (0.95, 0.45, 0.05, 1.0)
 CAR_COLORS = (
-    (0.80, 0.10, 0.10, 1.0),
-    (0.10, 0.30, 0.85, 1.0),
-    (0.10, 0.70, 0.20, 1.0),
-    (0.85, 0.75, 0.10, 1.0),
-    (0.60, 0.15, 0.70, 1.0),
-    (0.10, 0.70, 0.70, 1.0),
-    (0.95, 0.50, 0.70, 1.0),
-    (0.40, 0.25, 0.10, 1.0),
+    (0.34, 0.03, 0.03, 1.0),  # red
+    (0.05, 0.06, 0.55, 1.0),  # blue
+    (0.03, 0.17, 0.05, 1.0),  # green
+    (0.18, 0.12, 0.02, 1.0),  # olive
+    (0.22, 0.03, 0.32, 1.0),  # purple
+    (0.02, 0.16, 0.18, 1.0),  # teal
+    (0.30, 0.03, 0.14, 1.0),  # crimson
+    (0.26, 0.08, 0.00, 1.0),  # orange
 )
 
 # Heights of the stacked flat layers; far enough apart that the renderer's

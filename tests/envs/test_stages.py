@@ -52,7 +52,7 @@ def test_parallel_api_test_passes_with_cameras_and_bots() -> None:
     env.close()
 
 
-@pytest.mark.parametrize("env_id", ["racing/ObjectAvoidance-v0", "racing/FixedOpponent-v0"])
+@pytest.mark.parametrize("env_id", ["racing/ObjectAvoidance-v0", "racing/FixedOpponent-v1"])
 def test_check_env_stage1_and_stage2(env_id: str) -> None:
     env = gym.make(env_id, track="oval", observation="state").unwrapped
     with warnings.catch_warnings():
