@@ -12,6 +12,7 @@ closed form and in PyBullet's own images.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import replace
 
 import cv2
@@ -63,7 +64,7 @@ def test_car_colours_are_distinct_hues() -> None:
 
 
 @pytest.fixture(scope="module")
-def world() -> World:
+def world() -> Iterator[World]:
     """The oval with the camera car and one car of every colour (parked far off)."""
     w = World(get_track("oval"))
     for k in range(len(CAR_COLORS)):
