@@ -39,11 +39,11 @@ from racing.sim.quiet import quiet_native_output
 from racing.sim.track import Track
 
 # Colours (RGBA) chosen so that road, borders, centre line, boxes and cars stay
-# distinguishable in a grayscale camera image as well as in colour. Under the
-# renderer's flat shading (intensity 0.6 to 0.95 of the colour) the road is gray
-# 45-72 and the ground 83; the cars are dark (gray 16-29 on every face), each of
-# its own hue, so that no car matches the road it drives on in either image
-# (tests/sensing/test_camera_contrast.py).
+# distinguishable in a grayscale camera image as well as in colour. The renderer's
+# flat shading draws side faces and the road mesh at 0.60-0.72 of their colour: the
+# road is gray 45-54 and the ground 83, and the cars are dark (gray 17-22 on their
+# sides), each of its own hue, so that no car matches the road it drives on
+# (tests/sensing/test_camera_contrast.py checks a wider shading range, 0.60-0.95).
 GROUND_RGBA = (0.22, 0.42, 0.20, 1.0)
 ROAD_RGBA = (0.30, 0.30, 0.32, 1.0)
 BORDER_RGBA = (0.95, 0.95, 0.95, 1.0)

@@ -1,12 +1,12 @@
 """Every car stands out from the road in the grayscale camera.
 
 A camera student can only avoid a car it can see. Under TinyRenderer's flat shading a
-colour is drawn at 0.6 to 0.95 of its value (plus a small specular term on upward
-faces), and the road's shade changes with where on the track it lies; a car whose gray
-falls inside the road's range vanishes into it at some poses. The bright red and blue
-of the first two cars did exactly that (gray 47-74 and 46-73 against the road's
-45-72), so these tests hold every car colour away from the road and the ground, in
-closed form and in PyBullet's own images.
+side face is drawn at 0.60-0.72 of its colour, as is the road mesh, by where on the
+track it lies; a car whose gray falls inside the road's range vanishes into it. The
+bright red and blue of the first two cars did exactly that (sides gray 47-56 and 46-54
+against the road's 45-54), so these tests hold every car colour away from the road and
+the ground: in closed form over a wider shading range (0.60-0.95, a margin for light
+and geometry), and in PyBullet's own images (the old blue, purple and brown fail there).
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ def _car_face_intensities() -> np.ndarray:
 
 
 def test_every_car_colour_is_apart_from_the_road_and_the_ground() -> None:
-    # The road is a bare-vertex mesh: its shade runs over 0.6-0.95 with the azimuth.
+    # The road is a bare-vertex mesh shaded by its azimuth (0.60-0.72); checked over 0.60-0.95.
     road = _gray(ROAD_RGBA, np.linspace(fc.AMBIENT, fc.AMBIENT + fc.DIFFUSE, 71))
     ground = _gray(GROUND_RGBA, np.array([fc.face_intensity((0.0, 0.0, 1.0))]))
     faces = _car_face_intensities()
