@@ -9,6 +9,8 @@ frames, 4 envs), timed in one process, one thread, the set-ups alternated over
   env.observation=camera`` on the stage 1 preset);
 * ``ppo_state_critic`` (after): the stage1_camera_ppo preset, the value function
   on the state vector + box features (``learner.critic_obs = "state"``), one CNN;
+* ``ppo_state_critic_workers``: the same, its rollouts in 2 forked workers of 2 envs
+  each (``train.rollout_workers = 2``), the update in this process;
 * ``dagger``: ``race distill``'s loop (env steps with the teacher labelling and
   the student acting, batched across envs, plus its regression updates at the
   default 4 passes per sample; the teacher is an untrained state PPO, which
@@ -137,7 +139,8 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     cv2.setNumThreads(1)
-    cases: tuple[str, ...] = ("ppo_camera_critic", "ppo_state_critic", "dagger", "dagger_fit_threads",
+    cases: tuple[str, ...] = ("ppo_camera_critic", "ppo_state_critic", "ppo_state_critic_workers",
+             "dagger", "dagger_fit_threads",
              "dagger_env_processes", "dagger_fit_beside", "ppo_state_teacher",
              "ppo_state_teacher_env_processes", "ppo_state_teacher_workers")  # fmt: skip
     if args.only:
