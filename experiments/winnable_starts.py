@@ -75,8 +75,11 @@ def main() -> None:
     args = parser.parse_args()
     if args.episodes < 1:
         parser.error(f"--episodes must be >= 1, got {args.episodes}")
-    cfg_path, _ = find_run(args.run, best=False)
-    rows = needed_lap_times(load_preset(cfg_path, []), args.seed, args.episodes)
+    try:
+        cfg_path, _ = find_run(args.run, best=False)
+        rows = needed_lap_times(load_preset(cfg_path, []), args.seed, args.episodes)
+    except RacingError as exc:  # a preset error is one too: one line, nothing written
+        raise SystemExit(f"winnable_starts: {exc}") from None
     need = np.array([r["lap_to_win_s"] for r in rows])
     out: dict[str, Any] = {
         "run": str(args.run),
