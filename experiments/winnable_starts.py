@@ -41,7 +41,7 @@ def needed_lap_times(config: dict[str, Any], seed: int, episodes: int) -> list[d
         raise RacingError(
             f"winnable starts are a stage 2 question; this run is {config['stage']!r}"
         )
-    config["eval"]["random_start"] = True
+    config = {**config, "eval": {**config["eval"], "random_start": True}}  # the caller's stays
     env = make_eval_env(config)
     try:
         core = env.unwrapped.core
@@ -93,7 +93,10 @@ def main() -> None:
         "starts": rows,
     }
     if args.eval is not None:
-        episodes = json.loads(args.eval.read_text())["episodes"]["car_0"]
+        try:
+            episodes = json.loads(args.eval.read_text())["episodes"]["car_0"]
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            parser.error(f"--eval {args.eval}: not a race eval --json of one car ({exc})")
         if len(episodes) != len(rows):
             parser.error(f"--eval: {len(episodes)} episodes where --episodes is {len(rows)}")
         out["lost"] = [
