@@ -15,7 +15,11 @@ in the unit action box ([-1, 1]; steering first, then speed):
 * ``by_box_distance`` (a teacher with box features): ``student_error`` and the share of
   steps, by how far ahead the nearest box the teacher is told of stands (metres; "none":
   no box listed). Where the teacher begins to steer round a box, the student's error is
-  several times its error elsewhere.
+  several times its error elsewhere;
+* ``by_car_gap`` (a teacher told of other cars, ``env.opponent_features``): the same by
+  the gap along the track to the nearest car it is told of (metres, < 0 alongside or
+  behind; "none": no car listed): whether a stage 2 student misreads the bots it passes
+  or the road it drives alone.
 
     python -m experiments.imitation_gap TEACHER_RUN STUDENT_RUN [--steps 600] [--best]
 """
@@ -30,6 +34,7 @@ import numpy as np
 import torch
 from numpy.typing import NDArray
 
+from racing.envs.opponent_features import AHEAD, PER_CAR
 from racing.experiment.config.learner_registry import LEARNERS
 from racing.experiment.config.presets import load_preset
 from racing.experiment.distill.single_car import build_student, make_distill_env
@@ -72,8 +77,13 @@ def main() -> None:
     LEARNERS["ppo"].warm_start(student, s_ckpt)
     scaler = ActionScaler(venv.single_action_space)
     obs, _ = venv.reset(seed=args.seed)
-    t_rows, s_rows, near_rows = [], [], []
+    cars = int(t_cfg["env"].get("opponent_features", 0))
+    t_rows, s_rows, near_rows, car_rows = [], [], [], []
     for _ in range(args.steps):
+        if cars:  # opponent slots end the state vector: (gap / AHEAD, lateral, speed, present)
+            first = obs["state"][:, -PER_CAR * cars - 3 * k : len(obs["state"][0]) - 3 * k]
+            first = first.reshape(len(first), cars, PER_CAR)[:, 0]
+            car_rows.append(np.where(first[:, 3] > 0, first[:, 0] * AHEAD, np.inf))
         if k:  # the nearest listed box: (distance / horizon, lateral, present) first
             first = obs["state"][:, -3 * k :].reshape(len(obs["state"]), k, 3)[:, 0]
             near_rows.append(np.where(first[:, 2] > 0, first[:, 0] * horizon, np.inf))
@@ -98,6 +108,7 @@ def main() -> None:
         "smoothed_error": per_dim(np.abs(ema(S) - ema(T))),
         "teacher_saturated": per_dim((np.abs(T) > 0.999).astype(float)),
         "by_box_distance": by_box_distance(np.array(near_rows), np.abs(S - T), horizon) if k else [],
+        "by_car_gap": by_car_gap(np.array(car_rows), np.abs(S - T)) if cars else [],
     }))  # fmt: skip
 
 
@@ -109,12 +120,29 @@ def by_box_distance(
     one also holds a box just behind the car's centre), then "none"."""
     top = int(np.ceil(horizon))
     bins = [(-np.inf if lo == 0 else float(lo), float(lo + 1)) for lo in range(top)]
+    return binned(near, error, bins, [f"{b}-{b + 1}" for b in range(top)], "box_m")
+
+
+def by_car_gap(near: NDArray[Any], error: NDArray[Any]) -> list[dict[str, Any]]:
+    """Mean error per action and share of steps, by the gap along the track to the
+    nearest listed car (``near``: (steps, envs) metres, inf where none is listed):
+    alongside or behind (< 0), then 1 m bins up to ``AHEAD``, then "none"."""
+    top = int(np.ceil(AHEAD))
+    bins = [(-np.inf, 0.0)] + [(float(lo), float(lo + 1)) for lo in range(top)]
+    labels = ["behind"] + [f"{b}-{b + 1}" for b in range(top)]
+    return binned(near, error, bins, labels, "car_m")
+
+
+def binned(
+    near: NDArray[Any], error: NDArray[Any], bins: list[tuple[float, float]],
+    labels: list[str], key: str,
+) -> list[dict[str, Any]]:  # fmt: skip
+    """The rows of :func:`by_box_distance` and :func:`by_car_gap`; an empty bin is left out."""
     rows = []
-    for (lo, hi), label in [*zip(bins, [f"{b}-{b + 1}" for b in range(top)], strict=True),
-                            ((np.inf, np.inf), "none")]:  # fmt: skip
+    for (lo, hi), label in [*zip(bins, labels, strict=True), ((np.inf, np.inf), "none")]:
         m = np.isinf(near) if label == "none" else (near >= lo) & (near < hi)
         if m.any():
-            rows.append({"box_m": label, "share": round(float(m.mean()), 4),
+            rows.append({key: label, "share": round(float(m.mean()), 4),
                          "student_error": [round(float(v), 4) for v in error[m].mean(0)]})  # fmt: skip
     return rows
 
