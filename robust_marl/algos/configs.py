@@ -15,6 +15,10 @@ from robust_marl.common.cnn_spec import CNNSpec
 from robust_marl.common.config_dicts import check_device_name, config_from_dict
 from robust_marl.errors import ConfigError
 
+#: The action losses a DAgger student is fitted with (``DAggerConfig.loss``): squared
+#: error (the teacher's conditional mean) or absolute error (its conditional median).
+DISTILL_LOSSES = ("mse", "l1")
+
 
 @dataclass
 class LearnerConfig:

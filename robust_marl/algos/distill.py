@@ -41,6 +41,7 @@ import torch
 from numpy.typing import NDArray
 from torch import nn
 
+from robust_marl.algos.configs import DISTILL_LOSSES
 from robust_marl.algos.distill_fitter import Rows, make_chunk_fit
 from robust_marl.common.nets import ActionScaler
 from robust_marl.errors import ConfigError
@@ -97,6 +98,12 @@ class DAggerConfig:
     #: say little about where a box stands; the teacher's features say it exactly,
     #: so the encoder is made to read them from the frames. 0: no auxiliary loss.
     aux_weight: float = 0.0
+    #: The action's regression loss: ``"mse"`` fits the teacher's mean action in each
+    #: state the frames cannot tell apart, ``"l1"`` its median. Where the teacher goes
+    #: round an obstacle one way in some such states and the other way (or holds back)
+    #: in others, the mean is a path between the two, into the obstacle; the median
+    #: is one of them (:func:`regression_loss`).
+    loss: str = "mse"
 
     def __post_init__(self) -> None:
         for name in ("iterations", "steps_per_iteration", "batch_size"):
@@ -126,6 +133,10 @@ class DAggerConfig:
             )
         if self.aux_weight < 0:
             raise ConfigError(f"DAggerConfig.aux_weight must be >= 0, got {self.aux_weight}")
+        if self.loss not in DISTILL_LOSSES:
+            raise ConfigError(
+                f"DAggerConfig.loss must be one of {', '.join(DISTILL_LOSSES)}, got {self.loss!r}"
+            )
 
     def beta(self, iteration: int) -> float:
         """Probability that the teacher's action is executed in round ``iteration``."""
@@ -270,9 +281,14 @@ class FrameDataset:
         return block.mean(axis=0), np.where(std > 1e-6, std, 1.0).astype(np.float32)
 
 
-def regression_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """Mean squared error between the student's mean action and the teacher's (unit box)."""
-    return ((pred - target) ** 2).sum(-1).mean()
+def regression_loss(pred: torch.Tensor, target: torch.Tensor, kind: str = "mse") -> torch.Tensor:
+    """The error between the student's mean action and the teacher's (unit box), summed
+    over action dimensions and averaged over rows: squared (``"mse"``), whose minimiser
+    is the conditional mean, or absolute (``"l1"``), whose minimiser is the conditional
+    median."""
+    diff = pred - target
+    per_dim = diff**2 if kind == "mse" else diff.abs()
+    return per_dim.sum(-1).mean()
 
 
 @dataclass
@@ -364,11 +380,13 @@ class Regressor:
             obs = torch.as_tensor(data.observations(rows))
             target = torch.as_tensor(data.targets(rows))
             if aux is None:
-                loss = regression_loss(self._forward(obs, data.streams(rows)), target)
+                loss = regression_loss(
+                    self._forward(obs, data.streams(rows)), target, self.cfg.loss
+                )
                 total = loss
             else:
                 features = aux.encode(obs)
-                loss = regression_loss(aux.act(features), target)
+                loss = regression_loss(aux.act(features), target, self.cfg.loss)
                 aux_target = (torch.as_tensor(data.aux_targets(rows)) - mean) / scale
                 aux_loss = regression_loss(aux.head(features), aux_target) / data.aux_dim
                 self.aux_losses.append(aux_loss.item())

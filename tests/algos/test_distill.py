@@ -322,3 +322,26 @@ def test_aux_weight_and_an_auxiliary_head_go_together() -> None:
     data = FrameDataset((H, W, 1), stack=2, action_dim=1, aux_dim=1)
     with pytest.raises(ConfigError, match="1 auxiliary targets per row needed"):
         data.add(np.zeros((1, H, W, 2), np.uint8), np.zeros((1, 1)))
+
+
+@pytest.mark.parametrize(("loss", "fitted"), [("mse", 0.3), ("l1", 0.6)])
+def test_the_action_loss_fits_the_teachers_mean_or_median_where_frames_look_alike(
+    loss: str, fitted: float
+) -> None:
+    # One frame, labelled 0.6 three times and -0.6 once (the teacher went round the
+    # obstacle one way, then held back, from the same view). The squared loss's
+    # minimiser is the labels' mean, 0.3; the absolute loss's is their median, 0.6.
+    data = FrameDataset((H, W, 1), stack=2, action_dim=1)
+    frame = np.full((1, H, W, 2), 7, np.uint8)
+    for label in (0.6, 0.6, -0.6, 0.6) * 64:
+        data.add(frame, np.array([[label]]))
+    bias = torch.nn.Parameter(torch.zeros(1))
+    cfg = DAggerConfig(batch_size=256, lr=0.003, loss=loss, max_grad_norm=0.0)
+    regressor = Regressor(lambda obs: bias.expand(len(obs), 1), [bias], cfg)
+    regressor.fit(data, 800)
+    assert float(bias) == pytest.approx(fitted, abs=0.03)
+
+
+def test_an_unknown_action_loss_is_refused() -> None:
+    with pytest.raises(ConfigError, match="loss must be one of mse, l1, got 'huber'"):
+        DAggerConfig(loss="huber")

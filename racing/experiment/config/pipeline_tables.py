@@ -33,6 +33,8 @@ rest of the preset describes (DAgger, ``[distill]``), and evaluates the student
     action_noise = 0.0                # std of noise on the executed actions while gathering
     aux_weight = 0.0                  # weight of predicting the teacher's observation from
                                       # the student's image features (0: no such loss)
+    loss = "mse"                      # the action's loss: "mse" (the teacher's mean action
+                                      # where frames look alike) or "l1" (its median)
 
 The validations' seeds (the teacher's and the student's) must not reach the final
 evaluation's, ``eval.seed`` to ``eval.seed + eval.episodes - 1``: the pipeline's
@@ -45,7 +47,8 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from racing.experiment.config.learner_registry import LEARNERS
-from racing.experiment.config.schema import Bounded, ListOf, PresetError, Scalar, Table
+from racing.experiment.config.schema import Bounded, Choice, ListOf, PresetError, Scalar, Table
+from robust_marl.algos.configs import DISTILL_LOSSES
 
 TEACHER_DEFAULTS: dict[str, Any] = {
     "preset": "",
@@ -76,6 +79,7 @@ DISTILL_DEFAULTS: dict[str, Any] = {
     "average_rounds": 1,
     "action_noise": 0.0,
     "aux_weight": 0.0,
+    "loss": "mse",
 }
 _POS = Bounded(Scalar(int), 1)
 _UNIT = Bounded(Scalar(float), 0.0, 1.0)
@@ -111,6 +115,7 @@ DISTILL_SCHEMA = Table(
         "average_rounds": _POS,
         "action_noise": _UNIT,
         "aux_weight": Bounded(Scalar(float), 0.0, 100.0),
+        "loss": Choice(DISTILL_LOSSES),
     }
 )
 

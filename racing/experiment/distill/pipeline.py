@@ -124,6 +124,7 @@ def dagger_config(config: Mapping[str, Any]) -> DAggerConfig:
         average_rounds=int(d["average_rounds"]),
         action_noise=float(d["action_noise"]),
         aux_weight=float(d["aux_weight"]),
+        loss=str(d["loss"]),
     )
 
 
