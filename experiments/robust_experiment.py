@@ -43,6 +43,12 @@ spread within a job: the standard deviation over its evaluation episodes
 every other method's jobs (and the cross-play of pairs without the robust learner) are
 linked from ``RUN``, whose settings must be this run's (:func:`reuse_mismatches`).
 
+``--methods M [M ...]`` trains and scores only those methods (default: all), for
+example ``--methods maddpg robust``, the two whose cars the held-out population race
+(:mod:`experiments.population_race`) takes from an arena run; the paired tests are
+then of the robust learner against the others named, or of the first against the rest
+without it.
+
 ``--select-every N`` validates every run every N steps and scores its best
 checkpoint, each method by its own objective (:func:`selection_metric`);
 without it every run is scored by its last one.
@@ -208,6 +214,19 @@ def build_learner(method: str, env: Any, seed: int, s: Settings) -> MADDPG:
     entry = LEARNERS["robust_maddpg" if method == "robust" else "maddpg"]
     learner: MADDPG = learner_class(entry.name).from_env(env, learner_config(method, seed, s))
     return learner
+
+
+def chosen_methods(methods: list[str], chosen: list[str] | None) -> list[str]:
+    """``methods`` less those ``--methods`` leaves out, in their order; one line for a
+    name that is not a method."""
+    if not chosen:
+        return methods
+    unknown = [m for m in chosen if m not in methods]
+    if unknown:
+        raise SystemExit(
+            f"--methods: unknown {', '.join(unknown)}; the methods are {', '.join(methods)}"
+        )
+    return [m for m in methods if m in chosen]
 
 
 def reused_methods(methods: list[str]) -> list[str]:
@@ -459,6 +478,12 @@ def main() -> None:
         help="train the robust learner only: link every other method's finished jobs (and "
         "cross-play without the robust learner) from RUN, a run with these settings",
     )
+    p.add_argument(
+        "--methods",
+        nargs="+",
+        metavar="METHOD",
+        help="train and score only these methods (default: all of them)",
+    )
     p.add_argument("--out", default="runs/robust_experiment")
     args = p.parse_args()
     overrides = robust_overrides.parse_robust_overrides(args.robust, FIXED_ROBUST_FIELDS)
@@ -486,7 +511,10 @@ def main() -> None:
     )  # fmt: skip
     # A bad --robust value is one line here, before anything is written.
     robust_overrides.check_robust_config(lambda: learner_config("robust", 0, s))
-    methods = ["maddpg", "robust", *(f"arena_{a}" for a in arenas(s) if a != "nominal")]
+    methods = chosen_methods(
+        ["maddpg", "robust", *(f"arena_{a}" for a in arenas(s) if a != "nominal")], args.methods
+    )
+    reference = "robust" if "robust" in methods else methods[0]
     if s.reuse_from and not args.summarise_only:
         if Path(s.reuse_from).resolve() == out.resolve():
             raise SystemExit(f"--reuse-from {s.reuse_from}: that is --out itself")
@@ -498,15 +526,15 @@ def main() -> None:
     results = multi_seed.train_results(train_job, methods, s, out, args)
     labels = labels_for(s)
     spread = spread_labels(s)
-    summary = summarise(results, methods, [*labels, *spread], per_seed, reference="robust")
+    summary = summarise(results, methods, [*labels, *spread], per_seed, reference=reference)
     seeds = seed_ranges(s)
     table = (
         f"Stage 3, 2 state cars, {args.steps} env steps per run (batch {args.batch_size}, "
         f"{args.hidden}x{args.hidden} networks), {args.eval_episodes} evaluation episodes of at "
         f"most {args.episode_steps} steps, each from the random start poses of its seed "
         f"(test seeds {seeds['test'][0]}-{seeds['test'][1]}); per seed the mean over episodes "
-        "and both cars, then the mean over seeds ± 95% t-interval; last columns: robust minus "
-        "each method, paired t-test over seeds."
+        f"and both cars, then the mean over seeds ± 95% t-interval; last columns: {reference} "
+        "minus each method, paired t-test over seeds."
         + (
             f" Each run is scored with its best checkpoint of a validation every "
             f"{args.select_every} steps ({args.select_episodes} episodes, seeds "
@@ -517,11 +545,11 @@ def main() -> None:
             else " Each run is scored with its last checkpoint."
         )
         + "\n\n"
-        + summary_table(summary, labels, {}, "robust")
+        + summary_table(summary, labels, {}, reference)
         + "\nSpread within a job: the standard deviation of each return over the job's "
         f"{args.eval_episodes} evaluation episodes (mean over both cars), then the mean over "
         "seeds ± 95% t-interval.\n\n"
-        + summary_table({**summary, "paired": {}}, spread, {}, "robust")
+        + summary_table({**summary, "paired": {}}, spread, {}, reference)
     )
     cross_summary = None
     if args.cross_play:

@@ -86,6 +86,10 @@ def test_a_bad_override_is_one_line(item: str, msg: str) -> None:
         (EXACT_ANNEALED, "'exact' has no network"),
         (["--robust", "seed=1"], "not a settable field"),
         (["--reuse-from", "no/such/run"], "--reuse-from no/such/run: no such run directory"),
+        (
+            ["--methods", "maddpg", "mappo"],
+            "--methods: unknown mappo; the methods are maddpg, robust, arena_progress_heavy",
+        ),
     ],
 )
 def test_bad_options_stop_the_experiment_before_it_writes(
@@ -97,6 +101,20 @@ def test_bad_options_stop_the_experiment_before_it_writes(
         run(rx, monkeypatch, *TINY, *argv, "--out", str(out))
     assert "\n" not in str(err.value)
     assert not out.exists()
+
+
+def test_methods_trains_and_reports_only_the_methods_named(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rx = load_tool()
+    out = tmp_path / "run"
+    run(rx, monkeypatch, *TINY, "--methods", "robust", "maddpg", "--out", str(out))
+    assert sorted(p.name for p in out.iterdir() if p.is_dir()) == ["maddpg_s0", "robust_s0"]
+    report = json.loads((out / "results.json").read_text())
+    # The methods' own order, whatever the order named; robust is the reference.
+    assert list(report["summary"]["methods"]) == ["maddpg", "robust"]
+    assert list(report["summary"]["paired"]) == ["maddpg"]
+    assert "robust − maddpg" in (out / "table.md").read_text()
 
 
 def test_a_linked_job_is_never_trained_into(tmp_path: Path) -> None:
